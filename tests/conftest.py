@@ -1,0 +1,51 @@
+"""Shared fixtures and small robots for the tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import toptour
+from toptour.robots.base import Robot, as_rows
+
+#: an order of the paper example that is feasible with the paper's 2 m/s knot speeds
+#: (found by random sampling; about 0.5% of random orders are feasible)
+KNOT_FEASIBLE_ORDER = [4, 3, 7, 2, 9, 10, 8, 5, 0, 6, 1]
+
+
+class DoubleIntegrator(Robot):
+    """Unit-mass double integrator: ``tau = qdd``; the tool is the joint vector itself."""
+
+    def __init__(self, n: int = 1, mass: float = 1.0):
+        self.n_dof = n
+        self.mass = mass
+
+    def inverse_dynamics(self, q, qd, qdd):
+        qdd, single = as_rows(qdd, self.n_dof, "qdd")
+        out = self.mass * qdd
+        return out[0] if single else out
+
+    def forward_kinematics(self, q):
+        q, single = as_rows(q, self.n_dof)
+        return q[0] if single else q.copy()
+
+    def jacobian(self, q):
+        q, single = as_rows(q, self.n_dof)
+        J = np.broadcast_to(np.eye(self.n_dof), (q.shape[0], self.n_dof, self.n_dof)).copy()
+        return J[0] if single else J
+
+
+@pytest.fixture(scope="session")
+def paper():
+    return toptour.paper_example()
+
+
+@pytest.fixture(scope="session")
+def paper_knots():
+    return toptour.paper_example(knot_speed=2.0)
+
+
+@pytest.fixture(scope="session")
+def orders():
+    rng = np.random.default_rng(12345)
+    return [np.arange(11)] + [rng.permutation(11) for _ in range(11)]

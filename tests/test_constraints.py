@@ -1,0 +1,56 @@
+import numpy as np
+import pytest
+
+from toptour import Limits, ProblemError
+
+
+def test_limit_forms():
+    lim = Limits.create(2, torque=140, velocity=[1.0, 2.0], acceleration=[[-1, -2], [3, 4]],
+                        tool_speed=1.5)
+    np.testing.assert_array_equal(lim.torque[0], [-140, -140])
+    np.testing.assert_array_equal(lim.torque[1], [140, 140])
+    np.testing.assert_array_equal(lim.velocity, [1.0, 2.0])
+    np.testing.assert_array_equal(lim.acceleration[0], [-1, -2])
+    assert lim.tool_speed == 1.5
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"torque": -1.0}, r"torque_limit\[0\].*> 0"),
+    ({"torque": 0.0}, r"torque_limit\[0\]"),
+    ({"torque": [[1, 1], [0, 2]]}, r"torque_limit\[:, 0\].*lower limit 1.0 must be below"),
+    ({"torque": [1, 2, 3]}, r"torque_limit: expected a scalar"),
+    ({"torque": np.nan}, r"torque_limit.*finite"),
+    ({"velocity": [1.0, -2.0]}, r"velocity_limit\[1\]"),
+    ({"tool_speed": 0.0}, r"tool_speed_limit"),
+    ({"tool_speed": "fast"}, r"tool_speed_limit"),
+])
+def test_bad_limits_name_the_field(kwargs, match):
+    with pytest.raises(ProblemError, match=match):
+        Limits.create(2, **kwargs)
+
+
+def test_rows_reproduce_torque_velocity_acceleration(paper):
+    """Canonical rows evaluated at (a, b) equal the physical quantities of the motion."""
+    from toptour.timing import TimingProblem
+
+    lim = Limits.create(2, torque=140, velocity=3.0, acceleration=50.0, tool_speed=2.5)
+    timing = TimingProblem(paper.joint_path(range(11)), paper.robot, lim)
+    rng = np.random.default_rng(0)
+    s = rng.uniform(0, 1, 40)
+    seg = timing.path.segment_index(s)
+    rows = timing.rows_at(s, seg)
+    a = rng.uniform(0, 0.5, 40)
+    b = rng.uniform(-2, 2, 40)
+    value = rows.A * a[:, None] + rows.B * b[:, None] + rows.offset
+    q, dq, ddq = timing.path.evaluate(s, segment=seg)
+    qd, qdd = dq * np.sqrt(a)[:, None], dq * b[:, None] + ddq * a[:, None]
+    tau = paper.robot.inverse_dynamics(q, qd, qdd)
+    v_tool = np.linalg.norm(paper.robot.tool_velocity(q, qd), axis=1)
+    fam = np.array(rows.families)
+    np.testing.assert_allclose(value[:, fam == "torque"], tau, atol=1e-9)
+    np.testing.assert_allclose(value[:, fam == "velocity"], qd**2, atol=1e-12)
+    np.testing.assert_allclose(value[:, fam == "acceleration"], qdd, atol=1e-9)
+    np.testing.assert_allclose(value[:, fam == "tool_speed"][:, 0], v_tool**2, atol=1e-12)
+    ratios = rows.ratios(a, b)
+    np.testing.assert_allclose(ratios[:, fam == "torque"], np.abs(tau) / 140, atol=1e-12)
+    np.testing.assert_allclose(ratios[:, fam == "velocity"], np.abs(qd) / 3.0, atol=1e-12)

@@ -1,0 +1,152 @@
+"""The convex inner solver: analytic cases, identities and independent cross-checks."""
+
+import numpy as np
+import pytest
+from conftest import KNOT_FEASIBLE_ORDER, DoubleIntegrator
+
+import toptour
+from toptour import TraversalProblem
+from toptour.topp.convex import solve_convex
+
+
+def line_problem(a_max=2.0, length=3.0, family="torque", n_points=3):
+    robot = DoubleIntegrator(1)
+    pts = np.linspace(0.0, length, n_points)[:, None]
+    kw = {"torque_limit": a_max} if family == "torque" else {"acceleration_limit": a_max}
+    return TraversalProblem(robot, pts, **kw)
+
+
+@pytest.mark.parametrize("family", ["torque", "acceleration"])
+@pytest.mark.parametrize("scheme", ["hull", "endpoints", "interpolation", "collocation",
+                                    "midpoint"])
+def test_double_integrator_bang_bang(family, scheme):
+    """A straight joint-space line, |qdd| <= a_max, rest to rest: T = 2 sqrt(L / a_max)."""
+    L, a_max = 3.0, 2.0
+    prob = line_problem(a_max, L, family)
+    exact = 2 * np.sqrt(L / a_max)
+    for N in (50, 200):
+        r = prob.evaluate([0, 1, 2], n_grid=N, scheme=scheme)
+        assert r.status == "optimal"
+        # a = sdot^2 is exactly piecewise linear here, so the discretization is exact
+        assert r.duration == pytest.approx(exact, rel=1e-6)
+
+
+def test_clarabel_direct_equals_cvxpy_definition(paper, paper_knots, orders):
+    cases = [(paper, o) for o in orders[:4]] + [(paper_knots, KNOT_FEASIBLE_ORDER)]
+    for prob, order in cases:
+        for scheme in ("hull", "interpolation"):
+            disc = prob.timing(order).discretize(200, scheme)
+            direct = solve_convex(disc, backend="clarabel")
+            readable = solve_convex(disc, backend="cvxpy")
+            assert direct.status == readable.status == "optimal"
+            assert direct.duration == pytest.approx(readable.duration, rel=1e-6)
+
+
+def test_convex_vs_toppra_interpolation(paper, orders):
+    """Same path, grid and scheme: toppra's reachability analysis, toppra's own constraints.
+
+    Run at N = 400: toppra's greedy forward pass is not optimal where the grid is coarse
+    against the path's curvature (2 ds c/m > 1 makes the next reachable sdot^2 decrease with
+    the current one), which the Hermite knots of the paper's paths produce at N = 200 (see
+    ``test_toppra_is_never_faster``); at N = 400 the two agree as the issue requires.
+    """
+    assert len(orders) >= 10
+    for order in orders:
+        ours = paper.evaluate(order, method="convex", scheme="interpolation", n_grid=400)
+        theirs = paper.evaluate(order, method="toppra", scheme="interpolation", n_grid=400)
+        assert ours.status == theirs.status == "optimal"
+        rel = theirs.duration / ours.duration - 1
+        assert abs(rel) <= 0.006, (order, ours.duration, theirs.duration)
+        assert rel >= -0.001, "toppra faster than the convex optimum by more than 0.1%"
+        # toppra's own time law gives the same duration from its profile
+        assert theirs.extra["toppra_duration"] == pytest.approx(theirs.duration, rel=1e-9)
+
+
+@pytest.mark.parametrize("n_grid", [100, 200])
+def test_toppra_is_never_faster(paper, orders, n_grid):
+    """The convex optimum is never beaten by toppra on the same discretized problem."""
+    for order in orders[:6]:
+        ours = paper.evaluate(order, scheme="interpolation", n_grid=n_grid)
+        theirs = paper.evaluate(order, method="toppra", n_grid=n_grid)
+        assert theirs.duration >= ours.duration * (1 - 1e-3)
+
+
+def test_knot_speeds_are_met(paper_knots):
+    r = paper_knots.evaluate(KNOT_FEASIBLE_ORDER)
+    assert r.status == "optimal"
+    grid = r.discretization.grid
+    inner = r.t[grid.knot_index[1:-1]]
+    traj = r.sample_at(inner)
+    np.testing.assert_allclose(traj.tool_speed, 2.0, atol=1e-3)
+    end = r.sample_at([0.0, r.duration])
+    np.testing.assert_allclose(end.tool_speed, 0.0, atol=1e-3)
+
+
+def test_torque_below_gravity_is_infeasible():
+    prob = toptour.paper_example(torque_limit=20.0)  # static gravity torque reaches ~60 N·m
+    r = prob.evaluate(range(11))
+    assert r.status == "infeasible"
+    assert r.duration == float("inf") and not r.success
+    assert "infeasible" in r.message
+    with pytest.raises(toptour.NoSolutionError, match="infeasible"):
+        r.sample(0.01)
+    t = prob.evaluate(range(11), method="toppra")
+    assert t.status == "infeasible"
+
+
+def test_default_scheme_respects_torque_limits_between_grid_points(paper, orders):
+    for order in orders[:6]:
+        r = paper.evaluate(order, n_grid=200)
+        assert r.scheme == "hull"
+        ratios = r.limit_ratios(n_dense=32)
+        assert ratios["torque"] <= 1.005, (order, ratios)
+        # and the old endpoints scheme alone is measurably worse on some of these paths
+    worst_ends = max(paper.evaluate(o, scheme="endpoints").limit_ratios(32)["torque"]
+                     for o in orders[:6])
+    assert worst_ends > 1.005
+
+
+def test_sampled_torque_equals_result_torque(paper, orders):
+    r = paper.evaluate(orders[1])
+    traj = r.sample_at(r.t[:-1])  # each sample at the start of its interval
+    np.testing.assert_allclose(traj.tau, r.tau[:-1], rtol=1e-9, atol=1e-8)
+    traj = r.sample(0.002)
+    assert traj.t[0] == 0 and traj.t[-1] == pytest.approx(r.duration)
+    assert np.max(np.abs(np.diff(traj.t))) <= 0.002 + 1e-12
+    np.testing.assert_allclose(traj.q[0], paper.points[orders[1][0]], atol=1e-9)
+    np.testing.assert_allclose(traj.q[-1], paper.points[orders[1][-1]], atol=1e-9)
+    # the dense torque stays within the limit (hull scheme) also on the time samples
+    assert np.abs(traj.tau).max() / 140.0 <= 1.005
+
+
+@pytest.mark.parametrize("factor", [1e-4, 1.0, 1e4])
+def test_scaling_of_sdot_squared(factor):
+    """sdot^2 from 1e-4 to 1e4: Clarabel reports optimal and T scales as 1/sqrt(factor)."""
+    base = line_problem(a_max=1.0, length=1.0, n_points=4)
+    scaled = line_problem(a_max=factor, length=1.0, n_points=4)
+    r0, r1 = base.evaluate(range(4)), scaled.evaluate(range(4))
+    assert r1.status == "optimal" and r1.stats.extra["clarabel_status"] == "Solved"
+    assert r1.duration == pytest.approx(r0.duration / np.sqrt(factor), rel=1e-6)
+    assert r1.a.max() == pytest.approx(r0.a.max() * factor, rel=1e-5)
+
+
+def test_paper_torques_scaled(paper, orders):
+    """The paper arm with torque limits x1e4 (sdot^2 ~1e4 times larger) still solves optimal."""
+    big = toptour.paper_example(torque_limit=140.0e4)
+    r = big.evaluate(orders[2])
+    assert r.status == "optimal"
+    assert r.a.max() > 1e2 * paper.evaluate(orders[2]).a.max()
+
+
+def test_toppra_rejects_knot_speeds(paper_knots):
+    with pytest.raises(toptour.ProblemError, match="knot_speed"):
+        paper_knots.evaluate(range(11), method="toppra")
+
+
+def test_unknown_method_and_scheme(paper):
+    with pytest.raises(toptour.ProblemError, match="method"):
+        paper.evaluate(range(11), method="magic")
+    with pytest.raises(toptour.ProblemError, match="scheme"):
+        paper.evaluate(range(11), scheme="trapezoid")
+    with pytest.raises(toptour.ProblemError, match="scheme"):
+        paper.evaluate(range(11), method="toppra", scheme="hull")
