@@ -125,6 +125,18 @@ def test_path_dynamics_reproduce_inverse_dynamics(model):
     np.testing.assert_allclose(m * b + c * a + g, tau, atol=1e-10)
 
 
+@pytest.mark.parametrize("model", ["textbook", "paper"])
+def test_closed_form_path_dynamics_equal_generic(model):
+    from toptour.robots.base import Robot
+
+    robot = PlanarTwoLink(model=model)
+    rng = np.random.default_rng(6)
+    q, dq, ddq = rng.uniform(-2, 2, (3, 25, 2))
+    for mine, generic in zip(robot.path_dynamics(q, dq, ddq),
+                             Robot.path_dynamics(robot, q, dq, ddq), strict=True):
+        np.testing.assert_allclose(mine, generic, atol=1e-10)
+
+
 def test_bad_robot_parameters():
     with pytest.raises(ProblemError, match="l1"):
         PlanarTwoLink(l1=-1.0)

@@ -145,6 +145,12 @@ class RowSet:
     def n_rows(self) -> int:
         return len(self.names)
 
+    def take(self, index) -> RowSet:
+        """The rows at a subset of the evaluation points (``index`` into axis 0)."""
+        return RowSet(A=self.A[index], B=self.B[index], lo=self.lo[index], hi=self.hi[index],
+                      offset=self.offset[index], squared=self.squared, names=self.names,
+                      families=self.families)
+
     def ratios(self, a, b) -> np.ndarray:
         """Each row's use of its limit, shape (E, R): 1.0 is at the limit, > 1 violates it.
 

@@ -13,6 +13,7 @@ Both are stored as one cubic polynomial per segment in the local variable ``t = 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -202,22 +203,31 @@ class Grid:
     def n_intervals(self) -> int:
         return self.s.size - 1
 
-    @property
+    @cached_property
     def ds(self) -> np.ndarray:
-        return np.diff(self.s)
+        """Interval lengths, shape (N,)."""
+        ds = np.diff(self.s)
+        ds.flags.writeable = False
+        return ds
 
 
 def make_grid(knots, n_grid: int) -> Grid:
-    """A grid of ``n_grid`` intervals containing every knot.
+    """A grid of ``n_grid`` intervals containing every knot (cached; arrays are read-only).
 
     Intervals are shared among segments in proportion to their length in s (equal for the
     paper's uniform knots; 200 intervals over 10 segments give 20 each) and are uniform within
     a segment.
     """
     knots = np.asarray(knots, dtype=float)
-    n_seg = knots.size - 1
     if isinstance(n_grid, bool) or not isinstance(n_grid, (int, np.integer)):
         raise ProblemError(f"n_grid: expected an integer, got {n_grid!r}")
+    return _make_grid(knots.tobytes(), int(n_grid))
+
+
+@lru_cache(maxsize=64)
+def _make_grid(knot_bytes: bytes, n_grid: int) -> Grid:
+    knots = np.frombuffer(knot_bytes, dtype=float)
+    n_seg = knots.size - 1
     if n_grid < n_seg:
         raise ProblemError(
             f"n_grid: {n_grid} intervals are too few for {n_seg} path segments "
@@ -235,5 +245,7 @@ def make_grid(knots, n_grid: int) -> Grid:
     segment = np.repeat(np.arange(n_seg), counts)
     knot_index = np.concatenate([[0], np.cumsum(counts)])
     s[knot_index] = knots  # exact knots, no rounding drift
+    for arr in (s, segment, knot_index):
+        arr.flags.writeable = False
     return Grid(s=s, segment=segment, knot_index=knot_index)
 

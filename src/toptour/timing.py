@@ -239,11 +239,16 @@ class TimingProblem:
         grid = make_grid(self.path.knots, n_grid)
         interval, alpha, s_eval, seg_eval = self.layout(grid, scheme)
         inv2ds = 0.5 / grid.ds
+        E = interval.size
+        if scheme == "hull":  # one evaluation of the path data at the ends and the midpoints
+            s_eval = np.concatenate([s_eval, 0.5 * (grid.s[:-1] + grid.s[1:])])
+            seg_eval = np.concatenate([seg_eval, grid.segment])
         rows = self.rows_at(s_eval, seg_eval)
+        if scheme == "hull":
+            rows, mid = rows.take(slice(0, E)), rows.take(slice(E, None))
         P, Q = _pairs(rows, alpha, inv2ds[interval])
         lo, hi = rows.lo, rows.hi
         if scheme == "hull":
-            mid = self.rows_at(0.5 * (grid.s[:-1] + grid.s[1:]), grid.segment)
             Pm, Qm = _pairs(mid, np.full(grid.n_intervals, 0.5), inv2ds)
             # Bernstein middle coefficient: 2 v(1/2) - (v(0) + v(1)) / 2, v = row + offset
             P0, P1 = P[0::2], P[1::2]

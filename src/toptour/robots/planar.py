@@ -89,6 +89,38 @@ class PlanarTwoLink(Robot):
         tau[:, 1] = m12 * qdd[:, 0] + m22 * qdd[:, 1] + cor2 + grav2
         return tau[0] if single else tau
 
+    def path_dynamics(self, q, dq, ddq):
+        """``m, c, g`` of ``tau = m b + c a + g`` in closed form (one pass of trigonometry).
+
+        Same values as the generic :meth:`Robot.path_dynamics` (three inverse-dynamics calls),
+        which a test checks; shapes (K, 2), N·m.
+        """
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        ddq = np.asarray(ddq, dtype=float)
+        l1, l2, m1, m2, g = self.l1, self.l2, self.m1, self.m2, self.g
+        c2 = np.cos(q[:, 1])
+        s2 = np.sin(q[:, 1])
+        c12 = np.cos(q[:, 0] + q[:, 1])
+        m11 = (m1 + m2) * l1**2 + m2 * l2**2 + 2 * m2 * l1 * l2 * c2
+        m12 = m2 * l2**2 + m2 * l1 * l2 * c2
+        m22 = m2 * l2**2
+        h = m2 * l1 * l2 * s2
+        v1, v2 = dq[:, 0], dq[:, 1]
+        if self.model == "textbook":
+            cor1 = -h * (2 * v1 * v2 + v2**2)
+            cor2 = h * v1**2
+            grav1 = g * ((m1 + m2) * l1 * np.cos(q[:, 0]) + m2 * l2 * c12)
+        else:
+            cor1 = -h * v1**2 - 2 * h * v1 * v2
+            cor2 = h * v2**2
+            grav1 = g * ((m1 + m2) * l1 * c2 + m2 * l2 * c12)
+        m = np.column_stack([m11 * v1 + m12 * v2, m12 * v1 + m22 * v2])
+        c = np.column_stack([m11 * ddq[:, 0] + m12 * ddq[:, 1] + cor1,
+                             m12 * ddq[:, 0] + m22 * ddq[:, 1] + cor2])
+        gv = np.column_stack([grav1, g * m2 * l2 * c12])
+        return m, c, gv
+
     def mass_matrix(self, q) -> np.ndarray:
         """Inertia matrix ``M(q)``, shape ``(K, 2, 2)`` in kg·m^2 (same in both variants)."""
         q, single = as_rows(q, 2)

@@ -245,8 +245,8 @@ def _run_clarabel(pat: _ConePattern, q, A, b, settings, reuse: bool):
         try:
             if pat.solver is None:
                 pat.solver = clarabel.DefaultSolver(pat.P, q, A, b, pat.cones, settings)
-            else:
-                pat.solver.update(q=q, A=A, b=b)
+            else:  # values only: the sparsity pattern is the pattern's own
+                pat.solver.update(q=q, A=A.data, b=b)
             return pat.solver.solve()
         finally:
             pat.lock.release()
