@@ -1,0 +1,201 @@
+"""The ``toptour`` command: a thin layer over the library, one call per command plus I/O.
+
+Exit codes: 0 done; 2 bad input (one line on stderr naming the problem); 1 any other failure;
+130 interrupted. No traceback unless ``--debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+from .errors import ProblemError, ToptourError
+
+EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_INTERRUPT = 0, 1, 2, 130
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # usage errors are bad input: one line, exit 2
+        raise ProblemError(f"{self.prog}: {message}")
+
+
+def _jsonable(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x
+
+
+def _progress(total: int, desc: str, quiet: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, file=sys.stderr, disable=quiet or not sys.stderr.isatty(),
+                unit="order", dynamic_ncols=True)
+
+
+def read_orders(path, n_points: int) -> list[list[int]]:
+    """Orders from a CSV (one order a line, comma-separated 0-based indices) or JSON file
+    (a list of lists); each checked as a permutation of ``0 .. n_points - 1``."""
+    from .problem import check_order
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ProblemError(f"{path}: cannot read orders: {exc.strerror}") from None
+    if path.suffix.lower() == ".json":
+        try:
+            raw = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ProblemError(f"{path}: not valid JSON: {exc}") from None
+        if not isinstance(raw, list):
+            raise ProblemError(f"{path}: expected a JSON list of orders")
+        lines = [(i + 1, o) for i, o in enumerate(raw)]
+    else:
+        lines = []
+        for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
+            cells = [c.strip() for c in row if c.strip()]
+            if not cells or cells[0].startswith("#"):
+                continue
+            try:
+                lines.append((lineno, [int(c) for c in cells]))
+            except ValueError:
+                raise ProblemError(
+                    f"{path}:{lineno}: expected comma-separated integers, got {row}") from None
+    orders = []
+    for lineno, order in lines:
+        try:
+            orders.append(check_order(order, n_points).tolist())
+        except ProblemError as exc:
+            raise ProblemError(f"{path}:{lineno}: {exc}") from None
+    if not orders:
+        raise ProblemError(f"{path}: no orders in the file")
+    return orders
+
+
+def write_rows(path, rows: list[dict]) -> None:
+    """Rows (order, status, duration, ...) to CSV or JSON by the file's suffix."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix.lower() == ".json":
+            path.write_text(json.dumps(_jsonable(rows), indent=1) + "\n", encoding="utf-8")
+            return
+        cols = ["order", "status", "duration", "message", "method", "scheme", "n_grid",
+                "iterations", "solve_time"]
+        with path.open("w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            for r in rows:
+                w.writerow([",".join(map(str, r["order"])) if c == "order" else r.get(c)
+                            for c in cols])
+    except OSError as exc:
+        raise ProblemError(f"{path}: cannot write: {exc.strerror}") from None
+
+
+# -- commands ---------------------------------------------------------------------------------
+def cmd_evaluate(args) -> int:
+    from .executor import evaluate_orders
+    from .problem_file import load_problem
+    from .store import ResultStore, order_key
+
+    pf = load_problem(args.file)
+    inner = dict(pf.inner)
+    for key in ("method", "n_grid", "scheme"):
+        if getattr(args, key) is not None:
+            inner[key] = getattr(args, key)
+    pf = type(pf)(problem=pf.problem, inner=inner, search=pf.search, source=pf.source,
+                  data=pf.data)
+    orders = read_orders(args.orders, pf.problem.n_points)
+    key = pf.problem_key()
+    store = ResultStore(args.store) if args.store else None
+    done: dict[str, dict] = {}
+    try:
+        if store is not None:
+            done = store.get_many(key, orders)
+        todo = [o for o in dict.fromkeys(map(tuple, orders)) if order_key(o) not in done]
+        bar = _progress(len(todo), "evaluate", args.quiet)
+        try:
+            for i, summary in evaluate_orders(pf.problem, todo, inner, workers=args.workers,
+                                              scheduler=args.scheduler):
+                done[order_key(todo[i])] = summary
+                if store is not None:
+                    store.put(key, todo[i], summary)
+                bar.update(1)
+        finally:
+            bar.close()
+    finally:
+        if store is not None:
+            store.close()
+    rows = []
+    for o in orders:
+        r = dict(done[order_key(o)])
+        r["order"] = list(o)
+        rows.append(r)
+    if args.out:
+        write_rows(args.out, rows)
+    if args.json:
+        print(json.dumps(_jsonable(rows)))
+    else:
+        best = min(rows, key=lambda r: r["duration"] if r["duration"] is not None else math.inf)
+        n_ok = sum(r["status"] in ("optimal", "inaccurate") for r in rows)
+        print(f"{len(rows)} orders, {n_ok} feasible, {len(rows) - n_ok} not; "
+              f"{len(rows) - len(todo)} from the store")
+        if best["duration"] is not None and math.isfinite(best["duration"]):
+            print(f"best order {best['order']}  T = {best['duration']:.6f} s")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="toptour", description="Minimum-time multi-point traversal for robot arms.")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    e = sub.add_parser("evaluate", help="evaluate given orders (batch, resumable with --store)")
+    e.add_argument("file", help="problem file (TOML)")
+    e.add_argument("--orders", required=True, help="orders file: .csv (one per line) or .json")
+    e.add_argument("--store", help="SQLite result store: reruns evaluate only what is missing")
+    e.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    e.add_argument("--scheduler", help="Dask scheduler address, tcp://HOST:PORT")
+    e.add_argument("--out", help="write the results to this .csv or .json file")
+    e.add_argument("--method", help="inner method (default: the file's [inner] method)")
+    e.add_argument("--n-grid", dest="n_grid", type=int, help="grid intervals N")
+    e.add_argument("--scheme", help="discretization scheme")
+    e.add_argument("--json", action="store_true", help="machine-readable results on stdout")
+    e.add_argument("--quiet", action="store_true", help="no progress bar")
+    e.set_defaults(func=cmd_evaluate)
+    return p
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("toptour: interrupted (stored results are kept; rerun to resume)", file=sys.stderr)
+        return EXIT_INTERRUPT
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    except ProblemError as exc:
+        if debug:
+            raise
+        print(f"toptour: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except (ToptourError, Exception) as exc:  # noqa: BLE001 - the CLI reports, never dumps
+        if debug:
+            raise
+        print(f"toptour: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_FAIL
+
+
+if __name__ == "__main__":
+    sys.exit(main())
