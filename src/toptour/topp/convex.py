@@ -87,12 +87,19 @@ def scaled_rows(disc) -> ScaledRows:
     k = np.broadcast_to(disc.interval[:, None], (E, R))
     fin_hi = np.isfinite(disc.hi[0]) if R else np.zeros(0, bool)
     fin_lo = np.isfinite(disc.lo[0]) if R else np.zeros(0, bool)
-    w = np.maximum(np.abs(P), np.abs(Q))
-    w = np.where(w > 0, w, 1.0)
+    # each side of each row divided by the largest of |P|, |Q| and |bound| (a~ ~ 1): a row
+    # whose coefficients are tiny against its bound (a joint that barely moves) becomes a
+    # harmless row, not one with an enormous right-hand side
+    coef = np.maximum(np.abs(P), np.abs(Q))
+    with np.errstate(invalid="ignore"):
+        w_hi = np.maximum(coef, np.where(np.isfinite(disc.hi), np.abs(disc.hi), 0.0))
+        w_lo = np.maximum(coef, np.where(np.isfinite(disc.lo), np.abs(disc.lo), 0.0))
+    w_hi = np.where(w_hi > 0, w_hi, 1.0)
+    w_lo = np.where(w_lo > 0, w_lo, 1.0)
     parts_k = [k[:, fin_hi].ravel(), k[:, fin_lo].ravel()]
-    parts_p = [(P / w)[:, fin_hi].ravel(), (-P / w)[:, fin_lo].ravel()]
-    parts_q = [(Q / w)[:, fin_hi].ravel(), (-Q / w)[:, fin_lo].ravel()]
-    parts_r = [(disc.hi / w)[:, fin_hi].ravel(), (-disc.lo / w)[:, fin_lo].ravel()]
+    parts_p = [(P / w_hi)[:, fin_hi].ravel(), (-P / w_lo)[:, fin_lo].ravel()]
+    parts_q = [(Q / w_hi)[:, fin_hi].ravel(), (-Q / w_lo)[:, fin_lo].ravel()]
+    parts_r = [(disc.hi / w_hi)[:, fin_hi].ravel(), (-disc.lo / w_lo)[:, fin_lo].ravel()]
     return ScaledRows(k=np.concatenate(parts_k), p=np.concatenate(parts_p),
                       q=np.concatenate(parts_q), rhs=np.concatenate(parts_r), sigma=sigma)
 

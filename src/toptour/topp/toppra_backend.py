@@ -153,8 +153,9 @@ def solve_toppra(timing, n_grid: int = 200, scheme: str = "interpolation",
                         solve_time=t2 - t1, total_time=t2 - t0)
     if sdv is None or np.isnan(sdv).any():
         return make_result(disc, None, "infeasible", stats, "toppra",
-                           "infeasible: toppra found the path not controllable (infeasible, "
-                           "or badly conditioned)")
+                           "infeasible: toppra found the path not controllable (truly "
+                           "infeasible, badly conditioned, or beyond toppra's built-in caps "
+                           "sdot^2 <= 1e4 and |sddot| <= 1e4 in the path's own parameter)")
     a = np.asarray(sdv, dtype=float) ** 2
     param = ta.parametrizer.ParametrizeConstAccel(path, disc.grid.s, np.asarray(sdv))
     return make_result(disc, a, "optimal", stats, "toppra", "optimal (toppra)",

@@ -1,0 +1,99 @@
+"""Property tests (hypothesis) and numerical edge cases of the inner solve."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from toptour import PlanarTwoLink, TraversalProblem
+
+ROBOT = PlanarTwoLink()
+
+
+@st.composite
+def instances(draw):
+    n = draw(st.integers(3, 5))
+    pts = draw(st.lists(st.tuples(st.floats(-3.0, 3.0), st.floats(-2.5, 2.5)),
+                        min_size=n, max_size=n))
+    pts = np.array(pts)
+    if np.min(np.abs(np.diff(pts, axis=0)).max(axis=1)) < 0.05:
+        pts[:, 0] += np.arange(n) * 0.1  # keep consecutive points apart
+    torque = draw(st.floats(40.0, 300.0))
+    velocity = draw(st.one_of(st.none(), st.floats(1.0, 6.0)))
+    return pts, torque, velocity
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(instances())
+def test_convex_and_toppra_agree_or_both_infeasible(inst):
+    """Same path, grid and scheme. The convex optimum is never beaten (beyond 0.1%); toppra's
+    greedy pass may be slower where the grid is coarse for the path (measured: median 3e-6,
+    max 1.4% over 60 random instances at N = 100), so the upper side allows 3%."""
+    pts, torque, velocity = inst
+    try:
+        prob = TraversalProblem(ROBOT, pts, torque_limit=torque, velocity_limit=velocity)
+    except ValueError:
+        return  # a generated point set with two equal points is rejected, as it should be
+    order = range(len(pts))
+    ours = prob.evaluate(order, n_grid=100, scheme="interpolation")
+    theirs = prob.evaluate(order, method="toppra", n_grid=100)
+    assert ours.success == theirs.success, (ours.message, theirs.message)
+    if ours.success:
+        assert theirs.duration >= ours.duration * (1 - 1e-3)
+        assert theirs.duration <= ours.duration * 1.03
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(instances())
+def test_sampled_trajectory_respects_limits(inst):
+    pts, torque, velocity = inst
+    try:
+        prob = TraversalProblem(ROBOT, pts, torque_limit=torque, velocity_limit=velocity)
+    except ValueError:
+        return
+    r = prob.evaluate(range(len(pts)), n_grid=100)
+    if not r.success:
+        assert r.status == "infeasible"
+        return
+    traj = r.sample(0.0005)
+    assert np.abs(traj.tau).max() <= 1.005 * torque
+    if velocity is not None:
+        assert np.abs(traj.qd).max() <= 1.005 * velocity
+
+
+def straight_line(length, n=4):
+    base = np.array([0.3, 1.2])
+    return base + np.linspace(0, 1, n)[:, None] * length * np.array([1.0, 0.5])
+
+
+@pytest.mark.parametrize("length", [1e-7, 1e-4, 1e-1])
+def test_tiny_motions(length):
+    """Tiny motions (toppra's robustness suite goes to 1e-7 rad): T ~ sqrt(length)."""
+    small = TraversalProblem(ROBOT, straight_line(length), torque_limit=140.0)
+    ref = TraversalProblem(ROBOT, straight_line(1e-2), torque_limit=140.0)
+    r = small.evaluate(range(4), n_grid=60)
+    assert r.status == "optimal" and r.stats.extra["clarabel_status"] == "Solved"
+    # for small motions gravity and Coriolis terms barely change along the path, so the
+    # time scales as sqrt(length) (bang-bang on a straight line)
+    expect = ref.evaluate(range(4), n_grid=60).duration * np.sqrt(length / 1e-2)
+    assert r.duration == pytest.approx(expect, rel=0.02)
+
+
+def test_joint_that_does_not_move_on_a_segment():
+    pts = np.array([[0.3, 1.0], [0.3, 1.5], [0.8, 1.5], [0.8, 2.0]])
+    prob = TraversalProblem(ROBOT, pts, torque_limit=140.0, path="cubic")
+    r = prob.evaluate(range(4), n_grid=60)
+    t = prob.evaluate(range(4), n_grid=60, method="toppra")
+    assert r.status == t.status == "optimal"
+    assert t.duration >= r.duration * (1 - 1e-3)
+
+
+@pytest.mark.parametrize("torque", [1e6, 1e9])
+def test_huge_sdot_squared(torque):
+    prob = TraversalProblem(ROBOT, straight_line(0.5), torque_limit=torque)
+    r = prob.evaluate(range(4), n_grid=60)
+    assert r.status == "optimal"
+    ref = TraversalProblem(ROBOT, straight_line(0.5), torque_limit=1e4).evaluate(
+        range(4), n_grid=60)
+    # gravity is negligible against these limits: T ~ 1 / sqrt(torque)
+    assert r.duration == pytest.approx(ref.duration * np.sqrt(1e4 / torque), rel=0.02)
