@@ -8,6 +8,13 @@ ratio to toppra's median on the same N.
 
     python benchmarks/inner.py                 # N = 100 200 400 1000, 20 orders, 3 passes
     python benchmarks/inner.py --n-grid 200 --orders 30 --reps 5
+    python benchmarks/inner.py --robot six-axis --n-grid 200 1000   # the UR5-like arm
+
+``--robot six-axis`` (needs pinocchio, extra ``[urdf]``) runs the six-axis drilling example
+(:func:`toptour.six_axis_example`: torque and joint speed limits from the URDF, 1 m/s tool speed)
+and also reports the share of each method's time spent in the robot's dynamics
+(``path_dynamics`` for toptour, toppra's per-point ``inverse_dynamics`` calls for toppra), and
+the cost of three ways to get the path-dynamics coefficients m, c, g on one order's grid.
 
 copp-py (``pip install copp-py``) is optional: its Clarabel SOCP and its reachability analysis
 get the same path-dynamics coefficients (computed by toptour on the grid, single-valued at
@@ -69,15 +76,90 @@ def toptour_solver(method: str, scheme: str):
     return run
 
 
+class DynamicsTimer:
+    """Wraps a robot's ``path_dynamics`` and ``inverse_dynamics`` to add up their time (s)."""
+
+    def __init__(self, robot):
+        self.robot = robot
+        self.total = 0.0
+        for name in ("path_dynamics", "inverse_dynamics"):
+            setattr(robot, name, self._timed(getattr(robot, name)))
+
+    def _timed(self, fn):
+        def run(*args, **kwargs):
+            if self._inside:
+                return fn(*args, **kwargs)
+            self._inside = True
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.total += time.perf_counter() - t0
+                self._inside = False
+
+        return run
+
+    _inside = False
+
+
+def dynamics_variants(prob, order, N, reps=5):
+    """Median time (ms) of three ways to get m, c, g at the hull scheme's 3N points."""
+    import pinocchio as pin
+
+    timing = prob.timing(order)
+    grid = make_grid(timing.path.knots, N)
+    s = np.concatenate([grid.s[:-1], grid.s[1:], 0.5 * (grid.s[:-1] + grid.s[1:])])
+    seg = np.tile(grid.segment, 3)
+    q, dq, ddq = timing.path.evaluate(s, segment=seg)
+    robot = prob.robot
+    model, data = robot.model, robot.data
+    zero = np.zeros(robot.n_dof)
+    K = q.shape[0]
+
+    def batched():
+        return robot.path_dynamics(q, dq, ddq)
+
+    def loop_rnea():
+        g = np.array([pin.rnea(model, data, q[k], zero, zero) for k in range(K)])
+        m = np.array([pin.rnea(model, data, q[k], zero, dq[k]) for k in range(K)]) - g
+        c = np.array([pin.rnea(model, data, q[k], dq[k], ddq[k]) for k in range(K)]) - g
+        return m, c, g
+
+    def loop_crba():
+        g = np.array([pin.computeGeneralizedGravity(model, data, qk) for qk in q])
+        M = np.array([pin.crba(model, data, qk) for qk in q])
+        M = np.triu(M) + np.transpose(np.triu(M, 1), (0, 2, 1))
+        m = np.einsum("kij,kj->ki", M, dq)
+        c = np.array([pin.rnea(model, data, q[k], dq[k], ddq[k]) for k in range(K)]) - g
+        return m, c, g
+
+    ref = batched()
+    out = {}
+    for name, fn in (("3 batched RNEA passes (rneaInParallel, 1 thread) [used]", batched),
+                     ("Python loop: 3 x pinocchio.rnea per point", loop_rnea),
+                     ("Python loop: gravity + crba (m = M q') + rnea", loop_crba)):
+        res = fn()
+        err = max(float(np.abs(a - b).max()) for a, b in zip(res, ref, strict=True))
+        ts = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+        out[name] = (statistics.median(ts) * 1e3, err)
+    return q.shape[0], out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--robot", choices=("paper", "six-axis"), default="paper")
     ap.add_argument("--n-grid", type=int, nargs="+", default=[100, 200, 400, 1000])
     ap.add_argument("--orders", type=int, default=20)
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
-    prob = toptour.paper_example()
+    six = args.robot == "six-axis"
+    prob = toptour.six_axis_example() if six else toptour.paper_example()
     rng = np.random.default_rng(args.seed)
     orders = [rng.permutation(prob.n_points) for _ in range(args.orders)]
     methods = {
@@ -85,35 +167,52 @@ def main(argv=None):
         "toptour convex (interpolation)": toptour_solver("convex", "interpolation"),
         "toppra (interpolation)": toptour_solver("toppra", "interpolation"),
     }
-    if copp is not None:
+    if copp is not None and not six:  # copp-py here gets torque rows only
         methods["copp-py SOCP (interpolation)"] = copp_solver("socp")
         methods["copp-py RA (interpolation)"] = copp_solver("ra")
-    print(f"# inner benchmark: paper example, {args.orders} random orders x {args.reps} passes,"
+    timer = DynamicsTimer(prob.robot) if six else None
+    what = ("six-axis example (UR5-like, 10 holes, URDF torque + speed limits, 1 m/s tool)"
+            if six else "paper example")
+    print(f"# inner benchmark: {what}, {args.orders} random orders x {args.reps} passes,"
           f" python {platform.python_version()}, {os.cpu_count()} cores,"
-          f" copp-py {'yes' if copp else 'not installed'}")
+          f" copp-py {'yes' if copp and not six else 'not used'}")
     ref_name = "toppra (interpolation)"
     for N in args.n_grid:
         for fn in methods.values():  # warm-up: imports, compiled patterns
             fn(prob, orders[0], N)
         times = {name: [] for name in methods}
         durs = {name: [] for name in methods}
+        dyn = {name: 0.0 for name in methods}
         for _ in range(args.reps):
             for order in orders:
                 for name, fn in methods.items():
+                    d0 = timer.total if timer else 0.0
                     t0 = time.perf_counter()
                     T = fn(prob, order, N)
                     times[name].append(time.perf_counter() - t0)
                     durs[name].append(T)
+                    if timer:
+                        dyn[name] += timer.total - d0
         ref = statistics.median(times[ref_name])
         base = np.array(durs["toptour convex (interpolation)"])
         print(f"\nN = {N}")
-        print(f"| {'method':32s} | median ms | x toppra | T vs convex(interp.) median/max |")
-        print(f"|{'-' * 34}|-----------|----------|---------------------------------|")
+        dyn_head = " dynamics share |" if six else ""
+        print(f"| {'method':32s} | median ms | x toppra | T vs convex(interp.) median/max |"
+              + dyn_head)
+        print(f"|{'-' * 34}|-----------|----------|---------------------------------|"
+              + ("----------------|" if six else ""))
         for name in methods:
             med = statistics.median(times[name]) * 1e3
             rel = np.array(durs[name]) / base - 1
+            share = f" {dyn[name] / sum(times[name]):14.1%} |" if six else ""
             print(f"| {name:32s} | {med:9.2f} | {med / (ref * 1e3):8.2f} | "
-                  f"{np.median(rel):+.2e} / {np.max(np.abs(rel)):.2e}        |")
+                  f"{np.median(rel):+.2e} / {np.max(np.abs(rel)):.2e}        |" + share)
+    if six:
+        for N in args.n_grid:
+            K, res = dynamics_variants(prob, orders[0], N)
+            print(f"\nm, c, g at the hull scheme's {K} points (N = {N}), median of 5:")
+            for name, (ms, err) in res.items():
+                print(f"  {name:58s} {ms:8.2f} ms  (max diff {err:.1e} N·m)")
 
 
 if __name__ == "__main__":

@@ -150,3 +150,21 @@ def test_unknown_method_and_scheme(paper):
         paper.evaluate(range(11), scheme="trapezoid")
     with pytest.raises(toptour.ProblemError, match="scheme"):
         paper.evaluate(range(11), method="toppra", scheme="hull")
+
+
+@pytest.mark.parametrize("scheme", ["hull", "interpolation"])
+def test_idle_joint_with_round_off_motion(scheme):
+    """A joint that moves only by round-off (IK noise ~1e-12 rad, as a wrist held at -pi/2)
+    gives rows whose coefficients are ~1e-24 against their bounds; the solve must still be
+    optimal and equal the problem without that joint."""
+    rng = np.random.default_rng(0)
+    x = np.array([0.0, 0.4, 1.1, 0.7, 1.6])
+    pts = np.column_stack([x, -np.pi / 2 + 1e-12 * rng.standard_normal(x.size)])
+    kw = dict(torque_limit=2.0, velocity_limit=1.5)
+    two = TraversalProblem(DoubleIntegrator(2), pts, **kw)
+    one = TraversalProblem(DoubleIntegrator(1), x[:, None], **kw)
+    order = list(range(x.size))
+    r2 = two.evaluate(order, n_grid=200, scheme=scheme)
+    r1 = one.evaluate(order, n_grid=200, scheme=scheme)
+    assert r2.status == r1.status == "optimal"
+    assert r2.duration == pytest.approx(r1.duration, rel=1e-6)

@@ -8,10 +8,12 @@ is solved as a second-order cone program (Clarabel), and cross-checked against t
 
 from .constraints import Limits
 from .errors import NoSolutionError, ProblemError, SolverError, ToptourError
+from .examples import six_axis_example
+from .ik import inverse_kinematics, select_configurations, task_configurations
 from .path import CubicSplinePath, Grid, HermitePath, make_grid, make_path
 from .problem import TraversalProblem, check_order, paper_example, paper_task_points
 from .result import Parameterization, SolverStats, Trajectory
-from .robots import PlanarTwoLink, Robot
+from .robots import PlanarTwoLink, Robot, UrdfRobot
 from .timing import SCHEMES, Discretization, TimingProblem
 from .topp import solve
 
@@ -23,4 +25,7 @@ __all__ = [
     "SolverStats", "TimingProblem", "Trajectory", "TraversalProblem", "ToptourError",
     "check_order", "make_grid", "make_path", "paper_example", "paper_task_points", "solve",
     "__version__",
+    # any robot (URDF, IK, the six-axis example)
+    "UrdfRobot", "inverse_kinematics", "select_configurations", "six_axis_example",
+    "task_configurations",
 ]

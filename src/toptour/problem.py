@@ -46,7 +46,9 @@ class TraversalProblem:
         Joint-space task points (rad), one row per point; indexed 0..n_c-1.
     torque_limit, velocity_limit, acceleration_limit :
         Scalar, ``(n,)`` (symmetric) or ``(2, n)`` (lower; upper) in N·m, rad/s, rad/s^2;
-        ``velocity_limit`` must be symmetric. None: not limited.
+        ``velocity_limit`` must be symmetric. None: the robot's ``effort_limit`` /
+        ``velocity_limit`` if it has one (a URDF robot's limits), else not limited; ``inf``:
+        not limited.
     tool_speed_limit : float, optional
         Tool linear speed bound (m/s).
     knot_speed : None, float or array (n_c - 2,)
@@ -89,8 +91,22 @@ class TraversalProblem:
             raise ProblemError(f"points[{i}] and points[{j}] are the same point {Q[i].tolist()}")
         object.__setattr__(self, "points", Q)
         as_choice("path", self.path, PATH_KINDS)
-        limits = Limits.create(self.robot.n_dof, torque=self.torque_limit,
-                               velocity=self.velocity_limit,
+        for lim, field_name in ((self.robot.position_lower, "position_lower"),
+                                (self.robot.position_upper, "position_upper")):
+            if lim is None:
+                continue
+            sign = 1.0 if field_name == "position_lower" else -1.0
+            bad = np.argwhere(sign * (Q - np.asarray(lim)) < -1e-9)
+            if bad.size:
+                i, j = (int(x) for x in bad[0])
+                raise ProblemError(
+                    f"points[{i}, {j}] = {Q[i, j]} is outside the robot's joint limit "
+                    f"{field_name}[{j}] = {lim[j]}")
+        torque = self.torque_limit if self.torque_limit is not None else self.robot.effort_limit
+        velocity = (self.velocity_limit if self.velocity_limit is not None
+                    else self.robot.velocity_limit)
+        limits = Limits.create(self.robot.n_dof, torque=torque,
+                               velocity=velocity,
                                acceleration=self.acceleration_limit,
                                tool_speed=self.tool_speed_limit)
         object.__setattr__(self, "limits", limits)

@@ -42,6 +42,33 @@ class Robot(ABC):
     position_upper: np.ndarray | None = None
     velocity_limit: np.ndarray | None = None
     effort_limit: np.ndarray | None = None
+    #: optional bool ``(n,)``: which joints are revolute (numerical IK may shift them by 2 pi)
+    revolute: np.ndarray | None = None
+
+    @classmethod
+    def from_urdf(cls, source, tool_frame: str | None = None, **options):
+        """A robot from a URDF file or URDF text, through pinocchio (extra ``[urdf]``).
+
+        Parameters
+        ----------
+        source : str or os.PathLike
+            Path to a ``.urdf`` file, or the XML text itself.
+        tool_frame : str, optional
+            The frame (link or joint name) whose origin is the tool point; default the last
+            link.
+        **options
+            ``gravity``, limit overrides, ``n_threads``: see
+            :class:`toptour.robots.urdf.UrdfRobot`.
+
+        Returns
+        -------
+        toptour.robots.urdf.UrdfRobot
+            Its joint position, velocity and effort limits (from the URDF) are the defaults
+            of a :class:`~toptour.TraversalProblem`.
+        """
+        from .urdf import UrdfRobot
+
+        return UrdfRobot.from_urdf(source, tool_frame, **options)
 
     @abstractmethod
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:

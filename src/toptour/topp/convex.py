@@ -46,6 +46,8 @@ from ..result import SolverStats, make_result
 
 BACKENDS = ("clarabel", "cvxpy")
 _CACHE_SIZE = 16
+#: rows allowing a / sigma above 1 / _NEGLIGIBLE are treated as never binding
+_NEGLIGIBLE = 1e-8
 
 
 @dataclass(frozen=True)
@@ -89,10 +91,20 @@ def scaled_rows(disc) -> ScaledRows:
     fin_lo = np.isfinite(disc.lo[0]) if R else np.zeros(0, bool)
     w = np.maximum(np.abs(P), np.abs(Q))
     w = np.where(w > 0, w, 1.0)
+    pn, qn = P / w, Q / w
     parts_k = [k[:, fin_hi].ravel(), k[:, fin_lo].ravel()]
-    parts_p = [(P / w)[:, fin_hi].ravel(), (-P / w)[:, fin_lo].ravel()]
-    parts_q = [(Q / w)[:, fin_hi].ravel(), (-Q / w)[:, fin_lo].ravel()]
-    parts_r = [(disc.hi / w)[:, fin_hi].ravel(), (-disc.lo / w)[:, fin_lo].ravel()]
+    parts_p, parts_q, parts_r = [], [], []
+    for sign, bound, fin in ((1.0, disc.hi, fin_hi), (-1.0, -disc.lo, fin_lo)):
+        with np.errstate(invalid="ignore"):
+            r = bound / w
+            # a row whose coefficients are round-off against its bound (a joint that does not
+            # move: q' ~ 1e-12) binds only at a~ beyond 1/_NEGLIGIBLE; normalized it would put
+            # a 1e20-sized number in the cone program, so it becomes 0 <= sign(bound): never
+            # binding for a positive bound, infeasible for a negative one
+            idle = np.abs(r) > 1.0 / _NEGLIGIBLE
+        parts_p.append(np.where(idle, 0.0, sign * pn)[:, fin].ravel())
+        parts_q.append(np.where(idle, 0.0, sign * qn)[:, fin].ravel())
+        parts_r.append(np.where(idle, np.sign(r), r)[:, fin].ravel())
     return ScaledRows(k=np.concatenate(parts_k), p=np.concatenate(parts_p),
                       q=np.concatenate(parts_q), rhs=np.concatenate(parts_r), sigma=sigma)
 

@@ -1,0 +1,89 @@
+"""Ready-made problems beyond the paper's: the six-axis drilling example.
+
+The data (robot file, task points, tool orientation, reference posture, limits) live here, in
+one place, so that scripts (``examples/six_axis.py``), tests, benchmarks and problem files all
+build the same problem. Needs pinocchio (extra ``[urdf]``).
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+
+import numpy as np
+
+from .ik import select_configurations, task_configurations
+from .problem import TraversalProblem
+from .robots.base import Robot
+
+#: tool frame of the six-axis arm: the drill tip, 0.12 m out of the flange
+SIX_AXIS_TOOL_FRAME = "drill_tip"
+
+#: drill orientation for every hole: the tool's z axis points down (-z of the base frame)
+SIX_AXIS_ORIENTATION = np.diag([1.0, -1.0, -1.0])
+
+#: reference posture (rad): shoulder towards +x, elbow up, wrist down; each hole uses its IK
+#: solution closest to this
+SIX_AXIS_REFERENCE = np.array([0.0, -1.5, 2.0, -2.1, -np.pi / 2, -np.pi / 2])
+
+#: tool speed limit of the example (m/s)
+SIX_AXIS_TOOL_SPEED = 1.0
+
+
+def six_axis_urdf_path():
+    """Path of the bundled UR5-like URDF (``toptour/data/ur5_like.urdf``)."""
+    return resources.files("toptour") / "data" / "ur5_like.urdf"
+
+
+def six_axis_robot(**options) -> Robot:
+    """The UR5-like six-axis arm with the drill tip as tool frame (see the URDF's comments)."""
+    return Robot.from_urdf(six_axis_urdf_path(), SIX_AXIS_TOOL_FRAME, **options)
+
+
+def six_axis_task_points() -> np.ndarray:
+    """Ten holes on a horizontal plate 0.10 m above the base, in front of the robot (m).
+
+    Shape (10, 3); x from 0.36 to 0.60 m, y from -0.25 to 0.27 m, z = 0.10 m.
+    """
+    xy = np.array([
+        [0.40, -0.25], [0.50, -0.20], [0.58, -0.05], [0.45, -0.08], [0.36, 0.02],
+        [0.52, 0.08], [0.60, 0.18], [0.42, 0.16], [0.48, 0.27], [0.36, 0.26],
+    ])
+    return np.column_stack([xy, np.full(len(xy), 0.10)])
+
+
+def six_axis_configurations(robot: Robot | None = None,
+                            rng: np.random.Generator | None = None) -> list[np.ndarray]:
+    """Every hole's distinct IK solutions within the joint limits, each ``(k_i, 6)``, sorted
+    by distance to :data:`SIX_AXIS_REFERENCE`."""
+    robot = six_axis_robot() if robot is None else robot
+    return task_configurations(robot, six_axis_task_points(), SIX_AXIS_ORIENTATION,
+                               reference=SIX_AXIS_REFERENCE,
+                               rng=np.random.default_rng(0) if rng is None else rng)
+
+
+def six_axis_example(tool_speed_limit: float | None = SIX_AXIS_TOOL_SPEED,
+                     path: str = "hermite", robot: Robot | None = None,
+                     rng: np.random.Generator | None = None) -> TraversalProblem:
+    """Drill ten holes with a UR5-like arm: torque and joint speed limits from the URDF.
+
+    Parameters
+    ----------
+    tool_speed_limit : float or None
+        Drill-tip speed bound (m/s); default 1.0.
+    path : {"hermite", "cubic"}
+    robot : Robot, optional
+        Default :func:`six_axis_robot`.
+    rng : numpy.random.Generator, optional
+        IK seeds (default ``numpy.random.default_rng(0)``).
+
+    Returns
+    -------
+    TraversalProblem
+        Joint points: per hole, the IK solution (drill pointing down) closest to
+        :data:`SIX_AXIS_REFERENCE`; rest to rest; ``task_points`` the holes.
+    """
+    robot = six_axis_robot() if robot is None else robot
+    configs = six_axis_configurations(robot, rng)
+    points = select_configurations(configs, SIX_AXIS_REFERENCE)
+    return TraversalProblem(robot=robot, points=points, tool_speed_limit=tool_speed_limit,
+                            path=path, task_points=six_axis_task_points())
