@@ -168,3 +168,36 @@ def test_idle_joint_with_round_off_motion(scheme):
     r1 = one.evaluate(order, n_grid=200, scheme=scheme)
     assert r2.status == r1.status == "optimal"
     assert r2.duration == pytest.approx(r1.duration, rel=1e-6)
+
+
+@pytest.mark.parametrize("scheme", ["hull", "endpoints", "interpolation", "collocation",
+                                    "midpoint"])
+def test_trapezoidal_profile_with_speed_limit(scheme):
+    """|qd| <= v and |qdd| <= a on a straight line: T = L / v + v / a (L >= v^2 / a).
+
+    L = 3, a = 2, v = 2: the switches at s = 1/3 and 2/3 fall on grid points for N = 300.
+    """
+    robot = DoubleIntegrator(1)
+    prob = TraversalProblem(robot, np.linspace(0, 3.0, 3)[:, None], acceleration_limit=2.0,
+                            velocity_limit=2.0)
+    r = prob.evaluate([0, 1, 2], n_grid=300, scheme=scheme)
+    assert r.status == "optimal"
+    assert r.duration == pytest.approx(3.0 / 2.0 + 2.0 / 2.0, rel=1e-6)
+    assert r.limit_ratios()["velocity"] <= 1 + 1e-6
+
+
+def test_speed_limits_convex_vs_toppra(paper):
+    """Joint speed limits (toppra: JointVelocityConstraint, bounds on x) on the paper paths."""
+    from toptour import TraversalProblem as TP
+
+    prob = TP(paper.robot, paper.points, torque_limit=140.0, velocity_limit=[2.0, 3.0])
+    rng = np.random.default_rng(8)
+    for order in [rng.permutation(11) for _ in range(4)]:
+        ours = prob.evaluate(order, scheme="interpolation", n_grid=400)
+        theirs = prob.evaluate(order, method="toppra", n_grid=400)
+        assert ours.status == theirs.status == "optimal"
+        assert theirs.duration >= ours.duration * (1 - 1e-3)
+        assert theirs.duration <= ours.duration * 1.006
+        hull = prob.evaluate(order)
+        ratios = hull.limit_ratios(32)
+        assert ratios["velocity"] <= 1.005 and ratios["torque"] <= 1.005

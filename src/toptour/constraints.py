@@ -145,6 +145,15 @@ class RowSet:
     def n_rows(self) -> int:
         return len(self.names)
 
+    def columns(self, mask) -> RowSet:
+        """A subset of the limit columns (``mask`` over axis 1)."""
+        mask = np.asarray(mask, dtype=bool)
+        return RowSet(A=self.A[:, mask], B=self.B[:, mask], lo=self.lo[:, mask],
+                      hi=self.hi[:, mask], offset=self.offset[:, mask],
+                      squared=self.squared[mask],
+                      names=tuple(n for n, m in zip(self.names, mask, strict=True) if m),
+                      families=tuple(f for f, m in zip(self.families, mask, strict=True) if m))
+
     def take(self, index) -> RowSet:
         """The rows at a subset of the evaluation points (``index`` into axis 0)."""
         return RowSet(A=self.A[index], B=self.B[index], lo=self.lo[index], hi=self.hi[index],

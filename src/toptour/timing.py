@@ -34,7 +34,7 @@ Discretization schemes (where the constraints hold):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -76,6 +76,14 @@ class Discretization:
     infeasible : str or None
         Set when the data alone prove infeasibility (e.g. a non-zero speed prescribed where
         the tool cannot move along the path); solvers then return status "infeasible".
+    bound_interval, bound_P, bound_Q, bound_hi : arrays (E1,)
+        The first-order limits (joint speed, tool speed), merged: each is an upper bound on
+        ``a`` alone, ``a <= v^2 / A``, so all of them at one point reduce to one bound, the
+        maximum-velocity curve ``MVC = min over limits of v^2 / A``. Rows
+        ``bound_P a_k + bound_Q a_{k+1} <= bound_hi`` (k = ``bound_interval``): one per grid
+        point (``a_k <= MVC(s_k)``, the smaller one-sided value at a knot) and, for the
+        "hull" and "midpoint" schemes, one per interval midpoint
+        (``(a_k + a_{k+1}) / 2 <= MVC(s_mid)``). Where no limit applies the bound is 1e30.
     """
 
     timing: TimingProblem
@@ -91,6 +99,10 @@ class Discretization:
     fixed_index: np.ndarray
     fixed_value: np.ndarray
     infeasible: str | None = None
+    bound_interval: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    bound_P: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bound_Q: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bound_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_intervals(self) -> int:
@@ -102,7 +114,47 @@ class Discretization:
         return (self.grid.s.tobytes(), self.interval.tobytes(),
                 np.isfinite(self.lo[0]).tobytes() if R else b"",
                 np.isfinite(self.hi[0]).tobytes() if R else b"",
-                self.fixed_index.tobytes())
+                self.fixed_index.tobytes(), self.bound_interval.tobytes(),
+                self.bound_P.tobytes(), self.bound_Q.tobytes())
+
+
+#: stands for "no first-order limit here" in a merged bound row (keeps the sparsity fixed)
+_NO_BOUND = 1e30
+
+
+def _speed_bounds(rows: RowSet) -> np.ndarray:
+    """MVC at each evaluation point: min over the (first-order) columns of ``hi / A`` (E,)."""
+    A, hi = rows.A, rows.hi
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lim = np.where(A > 0, hi / np.where(A > 0, A, 1.0), np.inf)
+    return lim.min(axis=1) if lim.shape[1] else np.full(rows.A.shape[0], np.inf)
+
+
+def _merged_bounds(grid: Grid, interval, alpha, mvc):
+    """Bound rows (interval, P, Q, hi) from MVC values at points of known alpha.
+
+    Every first-order row at a grid point (alpha 1 or 0) bounds ``a_k`` alone, and at an
+    interval midpoint (alpha 1/2) bounds ``(a_k + a_{k+1}) / 2`` alone, so the rows at one
+    point merge exactly into their minimum.
+    """
+    N = grid.n_intervals
+    left = alpha == 1.0
+    right = alpha == 0.0
+    mid = alpha == 0.5
+    parts = []
+    if left.any() or right.any():
+        at_grid = np.full(N + 1, np.inf)
+        np.minimum.at(at_grid, interval[left], mvc[left])
+        np.minimum.at(at_grid, interval[right] + 1, mvc[right])
+        k = np.arange(N + 1)
+        last = k == N
+        parts.append((np.minimum(k, N - 1), np.where(last, 0.0, 1.0),
+                      np.where(last, 1.0, 0.0), at_grid))
+    if mid.any():
+        at_mid = np.full(N, np.inf)
+        np.minimum.at(at_mid, interval[mid], mvc[mid])
+        parts.append((np.arange(N), np.full(N, 0.5), np.full(N, 0.5), at_mid))
+    return parts
 
 
 def _pairs(rows: RowSet, alpha, inv2ds):
@@ -244,6 +296,29 @@ class TimingProblem:
             s_eval = np.concatenate([s_eval, 0.5 * (grid.s[:-1] + grid.s[1:])])
             seg_eval = np.concatenate([seg_eval, grid.segment])
         rows = self.rows_at(s_eval, seg_eval)
+        # first-order limits (speeds: a alone) merge into one bound per point
+        first = rows.squared & np.all(rows.B == 0, axis=0)
+        bound_parts = []
+        if first.any():
+            fo = rows.columns(first)
+            if scheme == "hull":
+                ends, mids = fo.take(slice(0, E)), fo.take(slice(E, None))
+                bound_parts = _merged_bounds(grid, interval, alpha, _speed_bounds(ends))
+                # Bernstein middle rows, one per speed limit (they differ per limit, so they
+                # do not merge): 2 v(1/2) - (v(0) + v(1)) / 2 <= v_max^2, v = A a (B = 0)
+                A0, A1, Am = ends.A[0::2], ends.A[1::2], mids.A
+                for j in range(fo.n_rows):
+                    bound_parts.append((np.arange(grid.n_intervals), Am[:, j] - 0.5 * A0[:, j],
+                                        Am[:, j] - 0.5 * A1[:, j],
+                                        np.full(grid.n_intervals, fo.hi[0, j])))
+            else:
+                bound_parts = _merged_bounds(grid, interval, alpha, _speed_bounds(fo))
+            rows = rows.columns(~first)
+        if bound_parts:
+            bounds = [np.concatenate(x) for x in zip(*bound_parts, strict=True)]
+            bounds[3] = np.minimum(bounds[3], _NO_BOUND)
+        else:
+            bounds = [np.zeros(0, int), np.zeros(0), np.zeros(0), np.zeros(0)]
         if scheme == "hull":
             rows, mid = rows.take(slice(0, E)), rows.take(slice(E, None))
         P, Q = _pairs(rows, alpha, inv2ds[interval])
@@ -265,7 +340,8 @@ class TimingProblem:
         return Discretization(
             timing=self, grid=grid, scheme=scheme, interval=interval, P=P, Q=Q, lo=lo, hi=hi,
             names=rows.names, families=rows.families, fixed_index=fidx, fixed_value=fval,
-            infeasible=problem)
+            infeasible=problem, bound_interval=bounds[0], bound_P=bounds[1],
+            bound_Q=bounds[2], bound_hi=bounds[3])
 
     def solve(self, method: str = "convex", n_grid: int = 200, scheme: str | None = None,
               **options):

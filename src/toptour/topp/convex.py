@@ -61,7 +61,7 @@ class ScaledRows:
 
 def estimate_scale(disc) -> float:
     """A typical sdot^2 (1/s^2) for scaling: see the module docstring."""
-    if disc.P.shape[1] == 0:
+    if disc.P.shape[1] == 0 and disc.bound_hi.size == 0:
         return 1.0
     margin = np.minimum(disc.hi, -disc.lo)  # distance of a = b = 0 from the bounds
     ds = disc.grid.ds[disc.interval][:, None]
@@ -69,8 +69,12 @@ def estimate_scale(disc) -> float:
     den = np.abs(disc.P + disc.Q) + np.abs(disc.Q - disc.P) * ds
     with np.errstate(divide="ignore", invalid="ignore"):
         est = np.where((margin > 0) & (den > 0), margin / den, np.inf)
-    per_row = est.min(axis=1)
-    per_row = per_row[np.isfinite(per_row)]
+    per_row = est.min(axis=1) if est.shape[1] else np.zeros(0)
+    if disc.bound_hi.size:  # merged speed bounds: a <= bound
+        with np.errstate(divide="ignore", invalid="ignore"):
+            per_row = np.concatenate(
+                [per_row, disc.bound_hi / (disc.bound_P + disc.bound_Q)])
+    per_row = per_row[np.isfinite(per_row) & (per_row > 0) & (per_row < 1e29)]
     if per_row.size == 0:
         fixed = disc.fixed_value[disc.fixed_value > 0]
         return float(np.median(fixed)) if fixed.size else 1.0
@@ -100,6 +104,13 @@ def scaled_rows(disc) -> ScaledRows:
     parts_p = [(P / w_hi)[:, fin_hi].ravel(), (-P / w_lo)[:, fin_lo].ravel()]
     parts_q = [(Q / w_hi)[:, fin_hi].ravel(), (-Q / w_lo)[:, fin_lo].ravel()]
     parts_r = [(disc.hi / w_hi)[:, fin_hi].ravel(), (-disc.lo / w_lo)[:, fin_lo].ravel()]
+    if disc.bound_hi.size:  # merged speed bounds, scaled and normalized the same way
+        bp, bq, bh = disc.bound_P * sigma, disc.bound_Q * sigma, disc.bound_hi
+        wb = np.maximum(np.maximum(bp, bq), bh)
+        parts_k.append(disc.bound_interval)
+        parts_p.append(bp / wb)
+        parts_q.append(bq / wb)
+        parts_r.append(bh / wb)
     return ScaledRows(k=np.concatenate(parts_k), p=np.concatenate(parts_p),
                       q=np.concatenate(parts_q), rhs=np.concatenate(parts_r), sigma=sigma)
 
