@@ -103,10 +103,67 @@ class Discretization:
     bound_P: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bound_Q: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bound_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fixed_names: tuple[str, ...] = ()
 
     @property
     def n_intervals(self) -> int:
         return self.grid.n_intervals
+
+    def explain_fixed(self) -> str | None:
+        """Name a prescribed speed that the limits next to it rule out, if there is one.
+
+        A cheap, local and exact test, run after an infeasible solve: for each interval
+        beside a prescribed ``a``, is there any ``a`` at the interval's other end (>= 0, or
+        its own prescribed value) that satisfies every row of the interval? Infeasibility that
+        only shows over several intervals is not named (returns None).
+        """
+        N = self.n_intervals
+        fixed = np.full(N + 1, np.nan)
+        fixed[self.fixed_index] = self.fixed_value
+        name = dict(zip(self.fixed_index.tolist(), self.fixed_names, strict=False))
+        fin_lo = np.isfinite(self.lo[0]) if self.lo.size else np.zeros(0, bool)
+        fin_hi = np.isfinite(self.hi[0]) if self.hi.size else np.zeros(0, bool)
+        for g in self.fixed_index.tolist():
+            for k in (g - 1, g):
+                if not 0 <= k < N:
+                    continue
+                rows = self.interval == k
+                P = np.concatenate([self.P[rows][:, fin_hi].ravel(),
+                                    -self.P[rows][:, fin_lo].ravel(),
+                                    self.bound_P[self.bound_interval == k]])
+                Q = np.concatenate([self.Q[rows][:, fin_hi].ravel(),
+                                    -self.Q[rows][:, fin_lo].ravel(),
+                                    self.bound_Q[self.bound_interval == k]])
+                H = np.concatenate([self.hi[rows][:, fin_hi].ravel(),
+                                    -self.lo[rows][:, fin_lo].ravel(),
+                                    self.bound_hi[self.bound_interval == k]])
+                # rows read P a_k + Q a_{k+1} <= H; one end is prescribed (a = fixed[g])
+                if g == k:
+                    coef_fixed, coef_free, other = P, Q, k + 1
+                else:
+                    coef_fixed, coef_free, other = Q, P, k
+                rhs = H - coef_fixed * fixed[g]
+                scale = np.maximum(np.abs(H), 1e-12)
+                lo_x, hi_x = 0.0, np.inf
+                if not np.isnan(fixed[other]):
+                    lo_x = hi_x = fixed[other]
+                pos, neg = coef_free > 0, coef_free < 0
+                zero = ~(pos | neg)
+                if np.any(rhs[zero] < -1e-9 * scale[zero]):
+                    return self._named(name[g], g)
+                if pos.any():
+                    hi_x = min(hi_x, float(np.min(rhs[pos] / coef_free[pos])))
+                if neg.any():
+                    lo_x = max(lo_x, float(np.max(rhs[neg] / coef_free[neg])))
+                if lo_x > hi_x * (1 + 1e-9) + 1e-12:
+                    return self._named(name[g], g)
+        return None
+
+    def _named(self, name: str, g: int) -> str:
+        speed = np.sqrt(self.fixed_value[list(self.fixed_index).index(g)]) * float(
+            self.timing.tool_speed_factor(self.grid.s[[g]])[0])
+        return (f"infeasible: {name} = {speed:.6g} m/s cannot be met: no motion on the "
+                f"neighbouring grid interval respects the limits at that speed")
 
     def structure_key(self) -> tuple:
         """What the cone program's sparsity depends on (not the order's values)."""
@@ -233,8 +290,9 @@ class TimingProblem:
         return np.linalg.norm(np.einsum("kdn,kn->kd", self.robot.jacobian(q), dq), axis=1)
 
     # -- discretization ---------------------------------------------------------------------
-    def fixed_speeds(self, grid: Grid) -> tuple[np.ndarray, np.ndarray, str | None]:
-        """Grid indices with prescribed ``a`` and its values (1/s^2); a reason if impossible."""
+    def fixed_speeds(self, grid: Grid):
+        """Grid indices with prescribed ``a``, its values (1/s^2), a reason if impossible, and
+        the name of each prescribed point."""
         kidx = grid.knot_index
         speeds = [self.boundary_speed[0]]
         index = [kidx[0]]
@@ -242,7 +300,7 @@ class TimingProblem:
         if self.knot_speed is not None:
             speeds += list(self.knot_speed)
             index += list(kidx[1:-1])
-            names += [f"knot_speed[{i}] (point {i + 1} of the order)"
+            names += [f"knot_speed[{i}] (at order[{i + 1}])"
                       for i in range(self.knot_speed.size)]
         speeds.append(self.boundary_speed[1])
         index.append(kidx[-1])
@@ -260,7 +318,7 @@ class TimingProblem:
                        f"along the path there (|J q'| = {factor[j]:.3g})")
         ok = moving & ~stuck
         value[ok] = (speeds[ok] / factor[ok]) ** 2
-        return index, value, problem
+        return index, value, problem, tuple(names)
 
     def layout(self, grid: Grid, scheme: str):
         """Evaluation points of a point scheme: (interval, alpha, s_eval, segment_eval).
@@ -336,12 +394,12 @@ class TimingProblem:
             lo = np.concatenate([lo, phys_lo - off])
             hi = np.concatenate([hi, phys_hi - off])
             interval = np.concatenate([interval, np.arange(grid.n_intervals)])
-        fidx, fval, problem = self.fixed_speeds(grid)
+        fidx, fval, problem, fnames = self.fixed_speeds(grid)
         return Discretization(
             timing=self, grid=grid, scheme=scheme, interval=interval, P=P, Q=Q, lo=lo, hi=hi,
             names=rows.names, families=rows.families, fixed_index=fidx, fixed_value=fval,
             infeasible=problem, bound_interval=bounds[0], bound_P=bounds[1],
-            bound_Q=bounds[2], bound_hi=bounds[3])
+            bound_Q=bounds[2], bound_hi=bounds[3], fixed_names=fnames)
 
     def solve(self, method: str = "convex", n_grid: int = 200, scheme: str | None = None,
               **options):

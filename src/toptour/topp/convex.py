@@ -419,7 +419,8 @@ def solve_convex(disc, backend: str = "clarabel", tol: float | None = None,
     a, raw, stats = run(disc, tol, max_iter)
     status = _STATUS.get(raw, "solver_error")
     if status == "infeasible":
-        message = f"infeasible: no motion along this path respects the limits (Clarabel: {raw})"
+        message = disc.explain_fixed() or (
+            f"infeasible: no motion along this path respects the limits (Clarabel: {raw})")
     elif status == "optimal":
         message = "optimal"
     elif status == "inaccurate":
