@@ -154,9 +154,15 @@ def main(argv=None):
     ap.add_argument("--robot", choices=("paper", "six-axis"), default="paper")
     ap.add_argument("--n-grid", type=int, nargs="+", default=[100, 200, 400, 1000])
     ap.add_argument("--orders", type=int, default=20)
-    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--orders-large", type=int, default=5,
+                    help="orders used for N > 1000 (each solve is slow there)")
+    ap.add_argument("--reps", type=int, default=7, help="passes over the orders (>= 7)")
+    ap.add_argument("--scaling", action="store_true",
+                    help="N = 100 200 400 800 1600 3200 and the fitted exponent of time ~ N^p")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
+    if args.scaling:
+        args.n_grid = [100, 200, 400, 800, 1600, 3200]
 
     six = args.robot == "six-axis"
     prob = toptour.six_axis_example() if six else toptour.paper_example()
@@ -177,14 +183,16 @@ def main(argv=None):
           f" python {platform.python_version()}, {os.cpu_count()} cores,"
           f" copp-py {'yes' if copp and not six else 'not used'}")
     ref_name = "toppra (interpolation)"
+    medians = {name: [] for name in methods}
     for N in args.n_grid:
+        use = orders if N <= 1000 else orders[: args.orders_large]
         for fn in methods.values():  # warm-up: imports, compiled patterns
             fn(prob, orders[0], N)
         times = {name: [] for name in methods}
         durs = {name: [] for name in methods}
         dyn = {name: 0.0 for name in methods}
         for _ in range(args.reps):
-            for order in orders:
+            for order in use:
                 for name, fn in methods.items():
                     d0 = timer.total if timer else 0.0
                     t0 = time.perf_counter()
@@ -195,7 +203,7 @@ def main(argv=None):
                         dyn[name] += timer.total - d0
         ref = statistics.median(times[ref_name])
         base = np.array(durs["toptour convex (interpolation)"])
-        print(f"\nN = {N}")
+        print(f"\nN = {N} ({len(use)} orders x {args.reps} passes)")
         dyn_head = " dynamics share |" if six else ""
         print(f"| {'method':32s} | median ms | x toppra | T vs convex(interp.) median/max |"
               + dyn_head)
@@ -203,10 +211,17 @@ def main(argv=None):
               + ("----------------|" if six else ""))
         for name in methods:
             med = statistics.median(times[name]) * 1e3
+            medians[name].append(med)
             rel = np.array(durs[name]) / base - 1
             share = f" {dyn[name] / sum(times[name]):14.1%} |" if six else ""
             print(f"| {name:32s} | {med:9.2f} | {med / (ref * 1e3):8.2f} | "
                   f"{np.median(rel):+.2e} / {np.max(np.abs(rel)):.2e}        |" + share)
+    if len(args.n_grid) >= 2:
+        logn = np.log(np.array(args.n_grid, dtype=float))
+        print(f"\nfitted exponent p of time ~ N^p over N = {args.n_grid[0]}..{args.n_grid[-1]}:")
+        for name, meds in medians.items():
+            p = np.polyfit(logn, np.log(meds), 1)[0]
+            print(f"  {name:32s} p = {p:.2f}")
     if six:
         for N in args.n_grid:
             K, res = dynamics_variants(prob, orders[0], N)
