@@ -236,7 +236,12 @@ class TimingProblem:
 
     def discretize(self, n_grid: int = 200, scheme: str = "hull") -> Discretization:
         """Grid of ``n_grid`` intervals (containing every knot) and the scheme's rows."""
-        grid = make_grid(self.path.knots, n_grid)
+        return self.discretize_on(make_grid(self.path.knots, n_grid), scheme)
+
+    def discretize_on(self, grid: Grid, scheme: str = "hull") -> Discretization:
+        """The scheme's rows on a given grid (it must contain every knot of the path)."""
+        if not np.array_equal(grid.s[grid.knot_index], self.path.knots):
+            raise ProblemError("grid: its knot_index does not point at the path's knots")
         interval, alpha, s_eval, seg_eval = self.layout(grid, scheme)
         inv2ds = 0.5 / grid.ds
         rows = self.rows_at(s_eval, seg_eval)
