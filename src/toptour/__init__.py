@@ -6,6 +6,7 @@ a cubic Hermite path through the joint-space points, then time-optimal path para
 is solved as a second-order cone program (Clarabel), and cross-checked against toppra.
 """
 
+from . import plot  # matplotlib is imported only when a figure is drawn
 from .constraints import Limits
 from .errors import NoSolutionError, ProblemError, SolverError, ToptourError
 from .path import CubicSplinePath, Grid, HermitePath, make_grid, make_path
@@ -14,6 +15,7 @@ from .result import Parameterization, SolverStats, Trajectory
 from .robots import PlanarTwoLink, Robot
 from .timing import SCHEMES, Discretization, TimingProblem
 from .topp import solve
+from .topp.rbf import solve_rbf
 
 __version__ = "0.1.0"
 
@@ -22,5 +24,6 @@ __all__ = [
     "Parameterization", "PlanarTwoLink", "ProblemError", "Robot", "SCHEMES", "SolverError",
     "SolverStats", "TimingProblem", "Trajectory", "TraversalProblem", "ToptourError",
     "check_order", "make_grid", "make_path", "paper_example", "paper_task_points", "solve",
+    "solve_rbf", "plot",
     "__version__",
 ]

@@ -215,6 +215,14 @@ def _scale(rows) -> float:
     return sigma if np.isfinite(sigma) and sigma > 0 else 1.0
 
 
+def typical_a(timing, n_grid: int = 200) -> float:
+    """The scale sigma (1/s^2) that ``eps`` defaults are relative to: the median over the grid
+    points of the largest ``a`` each limit row allows with ``|b| ~ a``."""
+    grid = make_grid(timing.path.knots, n_grid)
+    s_eval, seg_eval, _ = _grid_points_both_sides(grid)
+    return _scale(timing.rows_at(s_eval, seg_eval))
+
+
 def build_program(timing, n_grid: int = 200, delta: float | None = None,
                   eps: float | None = None, grid: Grid | None = None) -> RBFProgram:
     """Assemble eq. 20-21 for ``timing`` on a grid of ``n_grid`` intervals.

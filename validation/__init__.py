@@ -1,0 +1,1 @@
+"""The validation suite: RBF, convex and toppra side by side (``python -m validation``)."""
