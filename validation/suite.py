@@ -96,9 +96,10 @@ def solve_one(timing, method: str, n_grid: int, options: dict) -> dict:
         t0 = time.perf_counter()
         r = toptour.solve(timing, method=method, n_grid=n_grid, **opts)
     wall = time.perf_counter() - t0
-    rec = {"status": r.status, "T": r.duration if r.success else None, "time": wall,
+    ok = r.success and math.isfinite(r.duration)
+    rec = {"status": r.status, "T": r.duration if ok else None, "time": wall,
            "iterations": r.stats.iterations}
-    if r.success:
+    if ok:
         rec["worst"] = r.limit_ratios()["worst"]
         if method == "rbf":
             rec.update(rect=r.extra["rectangle_time"], b0=r.extra["start_accel"],
@@ -558,7 +559,9 @@ def write_report(out: Path, setting, records, summary, conv, slsqp, readings, st
         lines += [f"Reading: {best['name']}; order {best['order']} (0-based), "
                   f"T = {best['T_convex']:.4f} s (convex/hull, N = {setting.n_grid}), tool path "
                   f"{best['length']:.3f} m; found by {best['source']}.", ""]
-        for key, title in (("fig3", "Fig. 3: task points"), ("fig4", "Fig. 4: best T per stage"),
+        fig4 = "Fig. 4: best T against evaluations (the search's history; the paper plots GA " \
+            "generations)"
+        for key, title in (("fig3", "Fig. 3: task points"), ("fig4", fig4),
                            ("fig5", "Fig. 5: traversal path"),
                            ("fig6", "Fig. 6: tool speed (convex and RBF)"),
                            ("fig7", "Fig. 7: joint torques (convex)"),
@@ -604,9 +607,10 @@ def findings_methods(summary, records, setting):
         out.append(f"- {head}: the best (delta, eps) here, `{best_k}`, has median T / T_hull "
                    f"{s[best_k]['ratio_median']:.3f} (range {s[best_k]['ratio_min']:.3f} – "
                    f"{s[best_k]['ratio_max']:.3f}, worst limit use up to "
-                   f"{s[best_k]['worst_max']:.3f}) and costs {s[best_k]['time_median'] * 1e3:.0f}"
-                   f" ms per solve against {s[REF]['time_median'] * 1e3:.0f} ms for "
-                   "convex/hull.")
+                   f"{s[best_k]['worst_max']:.3f}; solved {s[best_k]['solved']} of the "
+                   f"{s[best_k]['ref_solved']} cases convex/hull solved) and costs "
+                   f"{s[best_k]['time_median'] * 1e3:.0f} ms per solve against "
+                   f"{s[REF]['time_median'] * 1e3:.0f} ms for convex/hull.")
         fails = {k: s[k]["ref_solved"] - s[k]["solved"] for k in rk}
         bad = {k: v for k, v in fails.items() if v > 0}
         if bad:
@@ -682,7 +686,8 @@ def findings_slsqp(slsqp):
                        "concentrated where a -> 0 at the rest points.")
     fails = [r["N"] for r in slsqp if r["slsqp"]["status"] not in ("optimal", "inaccurate")]
     if fails:
-        out.append(f"- SLSQP found no feasible point at N = {fails}.")
+        out.append(f"- SLSQP found no feasible point at N = {fails} (it reports the program "
+                   "infeasible), though CVXPY solved the same program there.")
     for N, conds in cond_numbers():
         out.append(f"- Condition number of the Gaussian matrix phi_k(s_j) on the grid, N = {N}: "
                    + ", ".join(f"delta = {d:g} ds: {c:.1e}" for d, c in conds)
@@ -781,7 +786,7 @@ def run(quick: bool = False, out_dir="validation", seed: int = 2024, log=print) 
         res = prob.evaluate(best["order"], n_grid=setting.n_grid)
         res_rbf = prob.evaluate(best["order"], method="rbf", n_grid=setting.n_grid)
         paths = plot.save_paper_figures(prob, best["order"], res, figdir,
-                                        history=best["history"])
+                                        history=best["history"], history_x="evaluations")
         for p in paths:
             figs[p.stem.split("_")[0]] = p
         if res_rbf.success:
@@ -805,6 +810,6 @@ def run(quick: bool = False, out_dir="validation", seed: int = 2024, log=print) 
                "readings": [{k: v for k, v in r.items() if k != "history"} for r in readings],
                "best": None if best is None else {k: v for k, v in best.items()
                                                  if k != "history"}}
-    (out / "results.json").write_text(json.dumps(_jsonable(results), indent=1))
+    (out / "results.json").write_text(json.dumps(_jsonable(results), separators=(",", ":")))
     log(f"[validation:{setting.name}] done in {elapsed:.0f} s")
     return report

@@ -85,24 +85,26 @@ def plot_points_and_path(problem, order=None, result=None, ax=None, n: int = 800
     return fig
 
 
-def plot_history(history, ax=None, label: str | None = None):
+def plot_history(history, ax=None, label: str | None = None, x: str | None = None):
     """Best traversal time per generation (Fig. 4).
 
     Parameters
     ----------
     history : list of dict
         Each with ``"best"`` (s) and ``"generation"`` or ``"stage"`` (x axis; the list index
-        if neither), optionally ``"evaluations"`` (shown on a secondary axis label).
+        if neither), optionally ``"evaluations"`` (its last value goes in the title).
+    x : str, optional
+        The key to put on the x axis instead (e.g. ``"evaluations"``).
     """
     fig, ax = _axes(ax)
+    key = x or ("generation" if history and "generation" in history[0] else "stage")
     xs, ys = [], []
     for i, h in enumerate(history):
-        xs.append(h.get("generation", h.get("stage", i)))
+        xs.append(h.get(key, i))
         ys.append(h["best"])
     ys = np.asarray(ys, dtype=float)
     ok = np.isfinite(ys)
     ax.step(np.asarray(xs)[ok], ys[ok], where="post", marker="o", ms=3, label=label)
-    key = "generation" if history and "generation" in history[0] else "stage"
     ax.set_xlabel(key)
     ax.set_ylabel("best T (s)")
     if history and "evaluations" in history[-1]:
@@ -156,9 +158,10 @@ def plot_torques(result, dt: float = 0.001, ax=None):
 
 
 def save_paper_figures(problem, order, result, out_dir, history=None,
-                       dpi: int = 100) -> list[Path]:
+                       dpi: int = 100, history_x: str | None = None) -> list[Path]:
     """Write the Fig. 3-7 equivalents as PNG files in ``out_dir``; returns their paths.
 
+    ``history_x`` is passed to :func:`plot_history` as ``x``.
     Files: ``fig3_points.png``, ``fig4_history.png`` (only with ``history``),
     ``fig5_path.png``, ``fig6_tool_speed.png``, ``fig7_torques.png``.
     """
@@ -166,7 +169,7 @@ def save_paper_figures(problem, order, result, out_dir, history=None,
     out.mkdir(parents=True, exist_ok=True)
     figs = [("fig3_points.png", plot_points_and_path(problem))]
     if history:
-        figs.append(("fig4_history.png", plot_history(history)))
+        figs.append(("fig4_history.png", plot_history(history, x=history_x)))
     figs += [("fig5_path.png", plot_points_and_path(problem, order, result)),
              ("fig6_tool_speed.png", plot_tool_speed(result)),
              ("fig7_torques.png", plot_torques(result))]

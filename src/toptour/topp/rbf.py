@@ -455,6 +455,11 @@ def solve_rbf(timing, n_grid: int = 200, scheme: str = SCHEME, delta: float | No
                  / np.sqrt(prog.sigma), a_grid=a_grid, b_grid=b_grid,
                  start_accel=float(b_grid[0]), min_a=min_a)
     res = make_result(disc, a_fine, status, stats, "rbf", message, extra=extra)
+    if not np.isfinite(res.duration):
+        # a(s) <= 0 on a whole fine interval: the program's optimum is not a motion
+        res = make_result(disc, None, "solver_error", stats, "rbf",
+                          f"{message}; the RBF optimum is not a traversal: a(s) <= 0 on an "
+                          "interval between grid points", extra=extra)
     res.scheme = SCHEME
     res.extra["true_time"] = res.duration
     return res
