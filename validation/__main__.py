@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .suite import run
+from toptour.validation import run
 
 
 def main(argv=None) -> int:
