@@ -14,13 +14,14 @@ from .result import Parameterization, SolverStats, Trajectory
 from .robots import PlanarTwoLink, Robot
 from .timing import SCHEMES, Discretization, TimingProblem
 from .topp import solve
+from .tour import SearchResult, reversal_symmetry, search
 
 __version__ = "0.1.0"
 
 __all__ = [
     "CubicSplinePath", "Discretization", "Grid", "HermitePath", "Limits", "NoSolutionError",
-    "Parameterization", "PlanarTwoLink", "ProblemError", "Robot", "SCHEMES", "SolverError",
-    "SolverStats", "TimingProblem", "Trajectory", "TraversalProblem", "ToptourError",
-    "check_order", "make_grid", "make_path", "paper_example", "paper_task_points", "solve",
-    "__version__",
+    "Parameterization", "PlanarTwoLink", "ProblemError", "Robot", "SCHEMES", "SearchResult",
+    "SolverError", "SolverStats", "TimingProblem", "Trajectory", "TraversalProblem", "ToptourError",
+    "check_order", "make_grid", "make_path", "paper_example", "paper_task_points",
+    "reversal_symmetry", "search", "solve", "__version__",
 ]

@@ -57,6 +57,12 @@ class TraversalProblem:
         The paper's C1 Hermite path, or a C2 cubic spline.
     task_points : array (n_c, d), optional
         The Cartesian task points, if the joint points came from IK (for reports and plots).
+    configurations : sequence of n_c arrays (k_i, n), optional
+        Alternative joint configurations (rad) of each point (e.g. both elbow branches, or
+        joint angles shifted by 2 pi); ``points[i]`` must be one of the rows of
+        ``configurations[i]`` and is the default. Methods taking ``configs`` (one row index
+        per point, indexed by point, not by position in the order) use the chosen rows;
+        without ``configs`` they use ``points``. The tour search picks one per point.
     """
 
     robot: Robot
@@ -69,6 +75,7 @@ class TraversalProblem:
     boundary_speed: tuple[float, float] = (0.0, 0.0)
     path: str = "hermite"
     task_points: np.ndarray | None = None
+    configurations: tuple | None = field(default=None, repr=False)
     limits: Limits = field(init=False, repr=False)
 
     def __post_init__(self):
@@ -97,24 +104,101 @@ class TraversalProblem:
         if self.task_points is not None:
             object.__setattr__(self, "task_points", as_float_array(
                 "task_points", self.task_points, ndim=2))
+        if self.configurations is not None:
+            object.__setattr__(self, "configurations", self._check_configurations())
         # validate speeds once, on the identity order
         self.timing(np.arange(Q.shape[0]))
+
+    def _check_configurations(self) -> tuple:
+        conf = self.configurations
+        n_c, n = self.points.shape
+        if isinstance(conf, np.ndarray) and conf.ndim == 3:
+            conf = list(conf)
+        if not isinstance(conf, (list, tuple)) or len(conf) != n_c:
+            raise ProblemError(
+                f"configurations: expected one array (k_i, {n}) per point ({n_c} points), got "
+                f"{type(conf).__name__} of length {len(conf) if hasattr(conf, '__len__') else '?'}")
+        out = []
+        for i, c in enumerate(conf):
+            C = as_float_array(f"configurations[{i}]", c)
+            C = C[None, :] if C.ndim == 1 else C
+            if C.ndim != 2 or C.shape[1] != n or C.shape[0] < 1:
+                raise ProblemError(
+                    f"configurations[{i}]: expected shape (k, {n}), got {np.shape(c)}")
+            d = np.abs(C[:, None, :] - C[None, :, :]).max(axis=2)
+            np.fill_diagonal(d, np.inf)
+            if np.any(d == 0):
+                a, b = sorted(np.argwhere(d == 0)[0].tolist())
+                raise ProblemError(f"configurations[{i}]: rows {a} and {b} are the same "
+                                   f"configuration {C[a].tolist()}")
+            tol = 1e-12 * (1.0 + np.abs(self.points[i]).max())
+            if not np.any(np.abs(C - self.points[i]).max(axis=1) <= tol):
+                raise ProblemError(
+                    f"configurations[{i}]: must contain points[{i}] = {self.points[i].tolist()} "
+                    f"(the default configuration) as one of its rows")
+            C.setflags(write=False)
+            out.append(C)
+        return tuple(out)
 
     @property
     def n_points(self) -> int:
         return self.points.shape[0]
 
-    def joint_path(self, order):
-        """The path through the points in ``order`` (0-based indices)."""
-        return make_path(self.points[check_order(order, self.n_points)], kind=self.path)
+    @property
+    def n_configurations(self) -> tuple[int, ...]:
+        """Number of alternative configurations of each point (all 1 without any)."""
+        if self.configurations is None:
+            return (1,) * self.n_points
+        return tuple(int(c.shape[0]) for c in self.configurations)
 
-    def timing(self, order) -> TimingProblem:
-        """The inner problem for one visiting order."""
-        return TimingProblem(path=self.joint_path(order), robot=self.robot, limits=self.limits,
-                             boundary_speed=self.boundary_speed, knot_speed=self.knot_speed)
+    @property
+    def default_configs(self) -> tuple[int, ...]:
+        """Row of ``configurations[i]`` that equals ``points[i]``, per point (zeros without)."""
+        if self.configurations is None:
+            return (0,) * self.n_points
+        return tuple(int(np.argmin(np.abs(c - p).max(axis=1)))
+                     for c, p in zip(self.configurations, self.points, strict=True))
+
+    def config_points(self, configs=None) -> np.ndarray:
+        """Joint points (n_c, n) with configuration ``configs[i]`` for point ``i`` (rad).
+
+        ``configs`` holds one row index of ``configurations[i]`` per point ``i`` (indexed by
+        point); None gives ``points``.
+        """
+        if configs is None:
+            return self.points
+        ks = self.n_configurations
+        try:
+            c = np.asarray(configs)
+            ok = c.shape == (self.n_points,) and np.issubdtype(c.dtype, np.integer)
+        except Exception:  # noqa: BLE001 - anything unconvertible is bad input
+            ok = False
+        if not ok:
+            raise ProblemError(
+                f"configs: expected {self.n_points} integer configuration indices (one per "
+                f"point), got {configs!r}")
+        bad = np.flatnonzero((c < 0) | (c >= np.asarray(ks)))
+        if bad.size:
+            i = int(bad[0])
+            raise ProblemError(f"configs[{i}]: point {i} has {ks[i]} configuration(s), got "
+                               f"index {int(c[i])}")
+        if self.configurations is None:
+            return self.points
+        return np.stack([self.configurations[i][int(k)] for i, k in enumerate(c)])
+
+    def joint_path(self, order, configs=None):
+        """The path through the points in ``order`` (0-based indices)."""
+        points = self.config_points(configs)
+        return make_path(points[check_order(order, self.n_points)], kind=self.path)
+
+    def timing(self, order, configs=None) -> TimingProblem:
+        """The inner problem for one visiting order (and configuration choice)."""
+        return TimingProblem(path=self.joint_path(order, configs), robot=self.robot,
+                             limits=self.limits, boundary_speed=self.boundary_speed,
+                             knot_speed=self.knot_speed)
 
     def evaluate(self, order, method: str = "convex", n_grid: int = 200,
-                 scheme: str | None = None, **options):
+                 scheme: str | None = None, *, configs=None, **options):
         """Minimum traversal time along the path through the points in ``order``.
 
         Parameters
@@ -126,15 +210,19 @@ class TraversalProblem:
             Grid intervals N.
         scheme : str, optional
             Default "hull" (convex) / "interpolation" (toppra).
+        configs : sequence of int (n_c,), optional
+            Configuration index per point (see ``configurations``); default ``points``.
 
         Returns
         -------
         toptour.result.Parameterization
             Infeasible orders are results with ``status == "infeasible"``.
         """
-        result = self.timing(order).solve(method=method, n_grid=n_grid, scheme=scheme,
-                                          **options)
+        result = self.timing(order, configs).solve(method=method, n_grid=n_grid, scheme=scheme,
+                                                   **options)
         result.extra["order"] = [int(i) for i in check_order(order, self.n_points)]
+        if configs is not None:
+            result.extra["configs"] = [int(k) for k in configs]
         return result
 
 
@@ -160,15 +248,24 @@ def paper_example(model: str = "textbook", elbow: int = +1, knot_speed=None,
     ----------
     model : {"textbook", "paper"}
         Dynamics variant of :class:`~toptour.robots.PlanarTwoLink`.
-    elbow : {+1, -1}
-        IK branch for every point (the paper does not say which it used).
+    elbow : {+1, -1, "both"}
+        IK branch for every point (the paper does not say which it used). ``"both"``: the
+        points are the +1 branch and ``configurations`` lists both branches ``[+1, -1]`` of
+        every point, for a search that picks one per point.
     knot_speed : float, optional
         ``2.0`` gives the paper's 2 m/s tool speed at the interior points; None leaves it
         free. No joint velocity limit (the paper gives none); rest to rest at the ends.
     """
     robot = PlanarTwoLink(model=model)
     task = paper_task_points()
-    Q = robot.inverse_kinematics(task, elbow=elbow)
+    configurations = None
+    if isinstance(elbow, str):
+        if elbow != "both":
+            raise ProblemError(f"elbow: must be +1, -1 or 'both', got {elbow!r}")
+        Q = robot.inverse_kinematics(task, elbow=+1)
+        configurations = list(np.stack([Q, robot.inverse_kinematics(task, elbow=-1)], axis=1))
+    else:
+        Q = robot.inverse_kinematics(task, elbow=elbow)
     return TraversalProblem(robot=robot, points=Q, torque_limit=torque_limit,
                             knot_speed=knot_speed, boundary_speed=(0.0, 0.0), path=path,
-                            task_points=task)
+                            task_points=task, configurations=configurations)

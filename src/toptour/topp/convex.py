@@ -253,7 +253,7 @@ def _run_clarabel(pat: _ConePattern, q, A, b, settings, reuse: bool):
     return clarabel.DefaultSolver(pat.P, q, A, b, pat.cones, settings).solve()
 
 
-def _solve_clarabel(disc, tol, max_iter):
+def _solve_clarabel(disc, tol, max_iter, reuse=True):
     t0 = time.perf_counter()
     sr = scaled_rows(disc)
     pat = _pattern(disc, sr)
@@ -263,7 +263,7 @@ def _solve_clarabel(disc, tol, max_iter):
     default = tol is None and max_iter is None
     t1 = time.perf_counter()
     sol = _run_clarabel(pat, q, A, b, _settings(tol, max_iter) if not default else
-                        pat.fast_settings, reuse=default)
+                        pat.fast_settings, reuse=default and reuse)
     raw = _status_name(sol.status)
     iterations = int(sol.iterations)
     retried = False
@@ -375,7 +375,7 @@ def _solve_cvxpy(disc, tol, max_iter):
 
 
 def solve_convex(disc, backend: str = "clarabel", tol: float | None = None,
-                 max_iter: int | None = None):
+                 max_iter: int | None = None, reuse: bool = True):
     """Solve a :class:`~toptour.timing.Discretization` as the cone program above.
 
     Parameters
@@ -385,6 +385,12 @@ def solve_convex(disc, backend: str = "clarabel", tol: float | None = None,
     tol : float, optional
         Clarabel's gap and feasibility tolerances (default Clarabel's 1e-8).
     max_iter : int, optional
+    reuse : bool
+        Reuse the structure's Clarabel solver through data updates (default). A reused
+        solver's answer can differ from a fresh one's in the last digits (measured: up to
+        ~1e-9 relative in T) depending on what it solved before; ``reuse=False`` builds a
+        fresh solver (about as fast here), so T is a pure function of the data, as a search
+        that must give the same result serially and in parallel needs.
 
     Returns
     -------
@@ -397,8 +403,10 @@ def solve_convex(disc, backend: str = "clarabel", tol: float | None = None,
     if disc.infeasible:
         return make_result(disc, None, "infeasible", SolverStats(solver=backend), method,
                            disc.infeasible)
-    run = _solve_clarabel if backend == "clarabel" else _solve_cvxpy
-    a, raw, stats = run(disc, tol, max_iter)
+    if backend == "clarabel":
+        a, raw, stats = _solve_clarabel(disc, tol, max_iter, reuse=reuse)
+    else:
+        a, raw, stats = _solve_cvxpy(disc, tol, max_iter)
     status = _STATUS.get(raw, "solver_error")
     if status == "infeasible":
         message = f"infeasible: no motion along this path respects the limits (Clarabel: {raw})"
