@@ -386,3 +386,53 @@ def test_result_to_dict_and_counts(capsys):
     toptour.search(prob, method="ga", n_grid=N_SMALL, workers=1, pop_size=8, max_gen=2,
                    progress=True)
     assert "GA generation" in capsys.readouterr().err
+
+
+# -- surrogate and configuration helpers -------------------------------------------------------
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_open_path_tsp_is_optimal_on_small_matrices(seed):
+    from toptour.tour.surrogate import _improve, open_path_tsp, path_cost
+
+    rng = np.random.default_rng(seed)
+    pts = rng.random((7, 2))
+    D = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    brute = min(path_cost(D, p) for p in itertools.permutations(range(7)))
+    lkh = open_path_tsp(D, solver="elkai")
+    assert sorted(lkh) == list(range(7))
+    assert path_cost(D, lkh) == pytest.approx(brute, rel=1e-4)  # LKH works on 1e-6 integers
+    own = open_path_tsp(D, solver="own")
+    assert sorted(own) == list(range(7))
+    assert _improve(D, own) == own  # a 2-opt / or-opt local optimum
+    assert path_cost(D, own) >= brute - 1e-12
+
+
+def test_choose_configs_is_the_best_choice_along_an_order():
+    from toptour.tour.surrogate import choose_configs, cost_matrix, path_cost
+
+    base = toptour.paper_example(elbow="both")
+    prob = TraversalProblem(base.robot, base.points[:5], torque_limit=140.0,
+                            configurations=list(base.configurations[:5]))
+    ev, _ = make_evaluator(prob, n_grid=20, workers=1)
+    D, _ = cost_matrix(ev, "joint")
+    order = [2, 0, 4, 1, 3]
+    tour = choose_configs(D, ev.nodes, order)
+    brute = min(path_cost(D, ev.nodes.tour(order, c)) for c in ev.nodes.all_configs())
+    assert ev.nodes.point[list(tour)].tolist() == order
+    assert path_cost(D, tour) == pytest.approx(brute, rel=1e-12)
+
+
+def test_shifted_and_planar_configurations():
+    from toptour.tour import planar_configurations, shifted_configurations
+
+    C = shifted_configurations([0.5, -1.0], [-2 * np.pi, -np.pi], [2 * np.pi, np.pi])
+    np.testing.assert_allclose(C, [[0.5, -1.0], [0.5 - 2 * np.pi, -1.0]])
+    robot = toptour.PlanarTwoLink()
+    task = toptour.paper_task_points()[:4]
+    confs = planar_configurations(robot, task, lower=[-np.pi, -np.pi], upper=[3 * np.pi, np.pi])
+    for i, c in enumerate(confs):
+        assert c.shape[0] >= 3  # two branches, and q1 + 2 pi fits in [-pi, 3 pi]
+        np.testing.assert_allclose(robot.forward_kinematics(c), np.tile(task[i], (len(c), 1)),
+                                   atol=1e-12)
+        assert np.all(c >= -np.pi - 1e-12) and np.all(c <= [3 * np.pi, np.pi])
+    with pytest.raises(ProblemError, match="elbow"):
+        toptour.paper_example(elbow="up")

@@ -1,0 +1,167 @@
+"""Tour search on the paper's example: every searcher over several seeds.
+
+Problems: section 4's example (textbook model, elbow +1, |tau| <= 140 N·m, N = 200), rest to
+rest, and with the paper's 2 m/s tool speed at every interior point. For each searcher and
+seed: best T, status (proven or not), order evaluations (requests and distinct inner
+solves), evaluations until the best-known T (the least T over all runs) was first reached,
+and wall time. Then the exact search with both elbow branches allowed per point (a
+generalized TSP), against one fixed branch, and the tool path length of the best orders.
+
+Run (timings depend on the machine's load; 2 workers by default)::
+
+    python benchmarks/search.py                       # everything, 5 seeds
+    python benchmarks/search.py --seeds 2 --methods exact,ga --no-configs
+    python benchmarks/search.py --json search.json    # also write every run as JSON
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import numpy as np
+
+import toptour
+from toptour.tour.result import _plain
+
+#: searcher name -> keyword arguments of toptour.search
+SEARCHERS = {
+    "ga": dict(method="ga"),  # the paper's GA: 40 x 100
+    "local": dict(method="local", surrogate="joint"),
+    "local(segment)": dict(method="local", surrogate="segment"),
+    "ga+local": dict(method="ga+local"),
+    "exact": dict(method="exact"),
+}
+
+
+def evals_to(res, target: float):
+    """Order evaluations (requests) until T <= target (1e-6 relative), or None."""
+    for n_eval, _, T in res.extra.get("improvements", []):
+        if T <= target * (1 + 1e-6):
+            return n_eval
+    return None
+
+
+def run(problems, methods, seeds, workers, n_grid):
+    rows = []
+    for pname, prob in problems.items():
+        for m in methods:
+            for seed in seeds:
+                t0 = time.perf_counter()
+                res = toptour.search(prob, seed=seed, n_grid=n_grid, workers=workers,
+                                     progress=False, **SEARCHERS[m])
+                wall = time.perf_counter() - t0
+                rows.append({"problem": pname, "searcher": m, "seed": seed,
+                             "T": res.duration, "status": res.status, "gap": res.gap,
+                             "order": res.order, "evaluations": res.n_evaluations,
+                             "distinct": res.n_distinct, "infeasible": res.n_infeasible,
+                             "segment_solves": res.extra.get("segment_solves", 0),
+                             "wall": wall, "res": res})
+                print(f"  {pname:6s} {m:15s} seed {seed}: T = {res.duration:.6g} s "
+                      f"({res.status}), {res.n_evaluations} evals "
+                      f"({res.n_distinct} distinct), {wall:.1f} s", flush=True)
+    return rows
+
+
+def fmt(x, spec=".4f"):
+    if x is None:
+        return "-"
+    if isinstance(x, float) and not np.isfinite(x):
+        return "inf"
+    return format(x, spec)
+
+
+def summarize(rows, problems):
+    best = {p: min(r["T"] for r in rows if r["problem"] == p) for p in problems}
+    for r in rows:
+        r["evals_to_best"] = evals_to(r["res"], best[r["problem"]])
+    print("\n| problem | searcher | seeds | best T (s) | median T | worst T | reached best-known "
+          "| median evals to best-known | median distinct | median wall (s) | status |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for p in problems:
+        for m in dict.fromkeys(r["searcher"] for r in rows):
+            rs = [r for r in rows if r["problem"] == p and r["searcher"] == m]
+            if not rs:
+                continue
+            Ts = [r["T"] for r in rs]
+            hit = [r["evals_to_best"] for r in rs if r["evals_to_best"] is not None]
+            med_hit = statistics.median(hit) if hit else None
+            statuses = ",".join(sorted({r["status"] for r in rs}))
+            seg = rs[0]["segment_solves"]
+            evals = f"{fmt(med_hit, '.0f')}" + (f" (+{seg} segment solves)" if seg else "")
+            print(f"| {p} | {m} | {len(rs)} | {fmt(min(Ts))} | {fmt(statistics.median(Ts))} "
+                  f"| {fmt(max(Ts))} | {len(hit)}/{len(rs)} | {evals} "
+                  f"| {statistics.median(r['distinct'] for r in rs):.0f} "
+                  f"| {statistics.median(r['wall'] for r in rs):.1f} | {statuses} |")
+    return best
+
+
+def report_best(rows, problems):
+    print("\nBest orders (0-based; index 0 is s = 0.18):")
+    for p, prob in problems.items():
+        r = min((r for r in rows if r["problem"] == p), key=lambda r: r["T"])
+        if not np.isfinite(r["T"]):
+            print(f"  {p}: no feasible order found")
+            continue
+        length = prob.timing(r["order"]).tool_path_length()
+        proven = [x for x in rows if x["problem"] == p and x["status"] == "optimal"]
+        print(f"  {p}: T = {r['T']:.6f} s, tool path {length:.4f} m, order {r['order']} "
+              f"({'proven optimal by exact search' if proven else 'not proven'})")
+
+
+def configs_study(n_grid, workers, knot_speeds=(None, 2.0)):
+    print("\nBoth elbow branches allowed per point (exact search, generalized TSP):")
+    out = []
+    for ks in knot_speeds:
+        one = toptour.search(toptour.paper_example(knot_speed=ks), method="exact",
+                             n_grid=n_grid, workers=workers, progress=False)
+        both_prob = toptour.paper_example(elbow="both", knot_speed=ks)
+        t0 = time.perf_counter()
+        both = toptour.search(both_prob, method="exact", n_grid=n_grid, workers=workers,
+                              progress=False)
+        wall = time.perf_counter() - t0
+        gain = (one.duration - both.duration) / one.duration
+        name = "rest" if ks is None else f"{ks:g} m/s"
+        length = both_prob.timing(both.order, both.configs).tool_path_length() \
+            if both.success else float("nan")
+        print(f"  {name}: elbow +1 only T = {one.duration:.6f} s; both branches T = "
+              f"{both.duration:.6f} s ({both.status}, gap {fmt(both.gap, '.2g')}), gain "
+              f"{100 * gain:.2f}%, order {both.order}, configs {both.configs} "
+              f"(1 = elbow -1), tool path {length:.4f} m; "
+              f"{both.extra.get('segment_solves')} segment solves, {wall:.0f} s")
+        out.append({"knot_speed": ks, "one": one.to_dict(), "both": both.to_dict(),
+                    "gain": gain, "wall": wall})
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--n-grid", type=int, default=200)
+    ap.add_argument("--methods", default=",".join(SEARCHERS))
+    ap.add_argument("--problems", default="rest,2m/s")
+    ap.add_argument("--no-configs", action="store_true", help="skip the both-branches study")
+    ap.add_argument("--json", help="write all runs to this JSON file")
+    args = ap.parse_args()
+    all_problems = {"rest": toptour.paper_example(),
+                    "2m/s": toptour.paper_example(knot_speed=2.0)}
+    problems = {k: all_problems[k] for k in args.problems.split(",")}
+    methods = args.methods.split(",")
+    print(f"paper example, textbook model, elbow +1, N = {args.n_grid}, "
+          f"{args.workers} workers, seeds 0..{args.seeds - 1}")
+    rows = run(problems, methods, range(args.seeds), args.workers, args.n_grid)
+    summarize(rows, problems)
+    report_best(rows, problems)
+    conf = [] if args.no_configs else configs_study(args.n_grid, args.workers)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(_plain({"runs": [{**{k: v for k, v in r.items() if k != "res"},
+                                        "result": r["res"].to_dict()} for r in rows],
+                              "configurations": conf}), fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
