@@ -68,8 +68,9 @@ def test_segment_coefficients_are_the_hermite_segments(paper):
 
 
 def test_segment_times_sum_to_full_time_with_knot_speeds(paper_knots):
-    # KNOT_FEASIBLE_ORDER and the optimum found by exact search (see the benchmark)
-    for order in (KNOT_FEASIBLE_ORDER, [4, 3, 5, 9, 10, 8, 0, 7, 1, 2, 6]):
+    # KNOT_FEASIBLE_ORDER, the optimum found by exact search and an order a GA run found
+    for order in (KNOT_FEASIBLE_ORDER, [4, 3, 5, 9, 10, 8, 0, 7, 1, 2, 6],
+                  [4, 3, 5, 9, 10, 8, 0, 1, 2, 6, 7]):
         full = paper_knots.evaluate(order).duration
         seg = segment_times(paper_knots, order)
         assert np.isfinite(full)

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from ..errors import ProblemError
+from ..errors import ProblemError, ToptourError
 from ..path import make_grid, make_path
 from .configs import NodeSet
 from .parallel import EvalSettings, Executor, WorkerState
@@ -126,8 +126,8 @@ def solve_tour(state: WorkerState, tour) -> tuple[float, str, str]:
     try:
         r = st.problem.evaluate(order, method=st.method, n_grid=st.n_grid, scheme=st.scheme,
                                 configs=configs, **st.inner_options)
-    except ProblemError as exc:  # e.g. two consecutive configurations coincide
-        return float("inf"), "invalid", f"invalid path: {exc}"
+    except ToptourError as exc:  # e.g. two consecutive configurations coincide
+        return float("inf"), "invalid", f"{type(exc).__name__}: {exc}"
     return float(r.duration), r.status, r.message
 
 

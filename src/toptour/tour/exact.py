@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ProblemError
+from ..errors import ProblemError, ToptourError
 from ..path import PiecewiseCubicPath, make_grid
 from ..timing import TimingProblem
 from ..topp.convex import solve_convex
@@ -114,8 +114,8 @@ def solve_segment(state, item) -> tuple[float, str, str]:
         timing = segment_problem(st.problem, c, v0, v1)
         disc = segment_discretization(timing, count, st.scheme or "hull", v0, v1)
         r = solve_convex(disc, **st.inner_options)
-    except ProblemError as exc:
-        return float("inf"), "invalid", f"invalid segment: {exc}"
+    except ToptourError as exc:
+        return float("inf"), "invalid", f"segment: {type(exc).__name__}: {exc}"
     return float(r.duration), r.status, r.message
 
 
