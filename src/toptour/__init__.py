@@ -18,6 +18,7 @@ from .robots import PlanarTwoLink, Robot, UrdfRobot
 from .timing import SCHEMES, Discretization, TimingProblem
 from .topp import solve
 from .topp.rbf import solve_rbf
+from .tour import SearchResult, reversal_symmetry, search
 
 __version__ = "0.1.0"
 
@@ -31,4 +32,6 @@ __all__ = [
     # any robot (URDF, IK, the six-axis example)
     "UrdfRobot", "inverse_kinematics", "select_configurations", "six_axis_example",
     "task_configurations",
+    # tour search
+    "SearchResult", "reversal_symmetry", "search",
 ]
