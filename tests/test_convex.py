@@ -201,3 +201,14 @@ def test_speed_limits_convex_vs_toppra(paper):
         hull = prob.evaluate(order)
         ratios = hull.limit_ratios(32)
         assert ratios["velocity"] <= 1.005 and ratios["torque"] <= 1.005
+
+
+def test_reused_solver_equals_fresh_solver(paper, orders):
+    """Data updates of one Clarabel solver give bit-for-bit the fresh solver's answer, so a
+    result does not depend on what the process solved before (serial == parallel)."""
+    first = [paper.evaluate(o, reuse=True).a for o in orders[:5]]
+    fresh = [paper.evaluate(o, reuse=False).a for o in orders[:5]]
+    again = [paper.evaluate(o, reuse=True).a for o in reversed(orders[:5])][::-1]
+    for x, y, z in zip(first, fresh, again, strict=True):
+        np.testing.assert_array_equal(x, y)
+        np.testing.assert_array_equal(x, z)

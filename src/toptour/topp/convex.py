@@ -235,6 +235,11 @@ def _settings(tol: float | None, max_iter: int | None, careful: bool = False):
     st = clarabel.DefaultSettings()
     st.verbose = False
     st.presolve_enable = False  # keep every row, so the pattern and data updates stay valid
+    # Our own scaling (sigma, rows normalized with their bounds) replaces Clarabel's
+    # equilibration on the fast pass: a solver reused through data updates then returns
+    # bit-for-bit what a fresh one would (measured: identical x, identical iterations, and
+    # no more iterations than with equilibration), so T is a pure function of the data.
+    st.equilibrate_enable = careful
     st.iterative_refinement_enable = careful
     if tol is not None:
         st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = tol
@@ -404,11 +409,11 @@ def solve_convex(disc, backend: str = "clarabel", tol: float | None = None,
         Clarabel's gap and feasibility tolerances (default Clarabel's 1e-8).
     max_iter : int, optional
     reuse : bool
-        Reuse the structure's Clarabel solver through data updates (default). A reused
-        solver's answer can differ from a fresh one's in the last digits (measured: up to
-        ~1e-9 relative in T) depending on what it solved before; ``reuse=False`` builds a
-        fresh solver (about as fast here), so T is a pure function of the data, as a search
-        that must give the same result serially and in parallel needs.
+        Reuse the structure's Clarabel solver through data updates (default; saves its
+        set-up, ~15% of a solve). Without Clarabel's equilibration (see ``_settings``) a
+        reused solver returns exactly what a fresh one returns, so T is a pure function of
+        the data either way, as a search that must give the same result serially and in
+        parallel needs; ``reuse=False`` builds a fresh solver.
 
     Returns
     -------

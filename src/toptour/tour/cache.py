@@ -203,12 +203,9 @@ class Evaluator:
 
 
 def inner_options(method: str, options: dict | None) -> dict:
-    """The inner solver's options for a search: a fresh Clarabel solver per solve (convex),
-    so that T is a pure function of the order (see ``solve_convex(reuse=...)``)."""
-    opts = dict(options or {})
-    if method == "convex":
-        opts.setdefault("reuse", False)
-    return opts
+    """The inner solver's options for a search (a copy). T is a pure function of the order
+    whether or not the convex solver is reused (see ``solve_convex(reuse=...)``)."""
+    return dict(options or {})
 
 
 def make_evaluator(problem, n_grid: int = 200, scheme: str | None = None,
