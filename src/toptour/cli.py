@@ -13,6 +13,8 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .errors import ProblemError, ToptourError
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_INTERRUPT = 0, 1, 2, 130
@@ -153,6 +155,148 @@ def cmd_evaluate(args) -> int:
     return EXIT_OK
 
 
+def write_trajectory(path, traj) -> None:
+    """A sampled trajectory as CSV: t, s, q*, qd*, qdd*, tau*, tool_speed (SI units)."""
+    n = traj.q.shape[1]
+    head = (["t", "s"] + [f"q{j + 1}" for j in range(n)] + [f"qd{j + 1}" for j in range(n)]
+            + [f"qdd{j + 1}" for j in range(n)] + [f"tau{j + 1}" for j in range(n)]
+            + ["tool_speed"])
+    data = np.column_stack([traj.t, traj.s, traj.q, traj.qd, traj.qdd, traj.tau,
+                            traj.tool_speed])
+    try:
+        np.savetxt(path, data, delimiter=",", header=",".join(head), comments="", fmt="%.9g")
+    except OSError as exc:
+        raise ProblemError(f"{path}: cannot write: {exc.strerror}") from None
+
+
+def _out_dir(path) -> Path:
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".toptour-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ProblemError(f"--out {out}: cannot write there: {exc.strerror}") from None
+    return out
+
+
+def cmd_solve(args) -> int:
+    from . import __version__
+    from .plot import save_paper_figures
+    from .problem_file import load_problem
+    from .store import ResultStore, StoreCache
+    from .tour import search
+
+    pf = load_problem(args.file)
+    inner = dict(pf.inner)
+    if args.n_grid is not None:
+        inner["n_grid"] = args.n_grid
+    method = args.method or pf.search["method"]
+    seed = pf.search["seed"] if args.seed is None else args.seed
+    options = dict(pf.search["options"])
+    out = _out_dir(args.out or Path("out") / Path(args.file).stem)
+    store = ResultStore(args.store) if args.store else None
+    cache = None
+    if store is not None:
+        key = (f"{pf.problem_key()}:search:{inner['method']}:{inner['n_grid']}:"
+               f"{inner['scheme']}")
+        cache = StoreCache(store, key)
+    try:
+        try:
+            res = search(pf.problem, method=method, seed=seed, n_grid=inner["n_grid"],
+                         scheme=inner["scheme"], inner=inner["method"], workers=args.workers,
+                         progress=False if args.quiet else None, cache=cache, **options)
+        except TypeError as exc:  # an option search() does not take
+            bad = str(exc).split("'")[1] if "'" in str(exc) else str(exc)
+            raise ProblemError(f"{pf.source}: [search.options] {bad}: unknown option") from None
+    finally:
+        if store is not None:
+            store.close()
+    record = {"toptour": __version__, "problem_file": str(args.file),
+              "problem_key": pf.problem_key(), "problem_toml": Path(args.file).read_text(),
+              "inner": inner, "search": res.to_dict(),
+              "from_store": 0 if cache is None else cache.loaded}
+    files = []
+    if res.result is not None:
+        record["tool_path_length"] = pf.problem.timing(res.order, configs=res.configs) \
+            .tool_path_length()
+        traj = res.result.sample(args.dt)
+        write_trajectory(out / "trajectory.csv", traj)
+        files.append(out / "trajectory.csv")
+        record["trajectory"] = {"file": "trajectory.csv", "dt": args.dt,
+                                "samples": int(traj.t.size)}
+        if not args.no_figures:
+            figs = save_paper_figures(pf.problem, res.order, res.result, out,
+                                      history=res.history)
+            files += figs
+            record["figures"] = [Path(f).name for f in figs]
+    try:
+        (out / "result.json").write_text(json.dumps(_jsonable(record), indent=1) + "\n")
+    except OSError as exc:
+        raise ProblemError(f"{out / 'result.json'}: cannot write: {exc.strerror}") from None
+    files.insert(0, out / "result.json")
+    if args.json:
+        summary = dict(record["search"])
+        summary.update({"tool_path_length": record.get("tool_path_length"),
+                        "files": [str(f) for f in files]})
+        print(json.dumps(_jsonable(summary)))
+    else:
+        if res.result is None:
+            print(f"no feasible order: {res.extra.get('message', '')}; reasons: "
+                  f"{res.infeasible_reasons}")
+        else:
+            proven = {"optimal": "proven optimal for the discretized problem",
+                      "feasible": "best found (not proven optimal)"}[res.status]
+            conf = f"  configurations {res.configs}" if res.configs is not None else ""
+            print(f"best order {res.order}{conf}")
+            print(f"T = {res.duration:.6f} s ({proven}), tool path "
+                  f"{record['tool_path_length']:.4f} m")
+        print(f"{res.n_evaluations} evaluations ({res.n_distinct} solved, "
+              f"{res.n_cache_hits} from the cache, {record['from_store']} loaded from the "
+              f"store), {res.wall_time:.1f} s, method {res.method}")
+        print(f"wrote {len(files)} files to {out}/")
+    return EXIT_OK if res.result is not None else EXIT_FAIL
+
+
+def cmd_plot(args) -> int:
+    from .plot import save_paper_figures
+    from .problem_file import loads_problem
+
+    path = Path(args.result)
+    try:
+        record = json.loads(path.read_text())
+    except OSError as exc:
+        raise ProblemError(f"{path}: cannot read: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise ProblemError(f"{path}: not valid JSON: {exc}") from None
+    for key in ("problem_toml", "search", "inner"):
+        if key not in record:
+            raise ProblemError(f"{path}: not a toptour result file (no {key!r})")
+    srch = record["search"]
+    if not srch.get("order"):
+        raise ProblemError(f"{path}: the result has no feasible order to plot")
+    pf = loads_problem(record["problem_toml"], source=record.get("problem_file", str(path)))
+    inner = record["inner"]
+    res = pf.problem.evaluate(srch["order"], method=inner["method"], n_grid=inner["n_grid"],
+                              scheme=inner["scheme"], configs=srch.get("configs"))
+    out = _out_dir(args.out or path.parent)
+    figs = save_paper_figures(pf.problem, srch["order"], res, out, history=srch.get("history"))
+    for f in figs:
+        print(f)
+    return EXIT_OK
+
+
+def cmd_validate(args) -> int:
+    from .validation import run
+
+    report = run(quick=args.quick, out_dir=_out_dir(args.out), seed=args.seed,
+                 log=(lambda *a, **k: None) if args.quiet else
+                 (lambda *a, **k: print(*a, file=sys.stderr, **k)))
+    print(f"wrote {report}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="toptour", description="Minimum-time multi-point traversal for robot arms.")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -171,6 +315,34 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", action="store_true", help="machine-readable results on stdout")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_evaluate)
+
+    so = sub.add_parser("solve", help="search the best order; write result, trajectory, figures")
+    so.add_argument("file", help="problem file (TOML)")
+    so.add_argument("--method", help="search method: ga, local, ga+local, surrogate, exact, "
+                                     "exhaustive (default: the file's [search] method)")
+    so.add_argument("--seed", type=int, help="random seed (default: the file's)")
+    so.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    so.add_argument("--n-grid", dest="n_grid", type=int, help="grid intervals N")
+    so.add_argument("--out", help="output directory (default: out/<file name>)")
+    so.add_argument("--store", help="SQLite store of evaluations: a rerun resumes from it")
+    so.add_argument("--dt", type=float, default=0.001,
+                    help="trajectory sample step in s (default 0.001)")
+    so.add_argument("--no-figures", action="store_true", help="skip the figures")
+    so.add_argument("--json", action="store_true", help="machine-readable summary on stdout")
+    so.add_argument("--quiet", action="store_true", help="no progress bar")
+    so.set_defaults(func=cmd_solve)
+
+    pl = sub.add_parser("plot", help="figures (paper's Fig. 3-7) from a saved result.json")
+    pl.add_argument("result", help="result.json written by toptour solve")
+    pl.add_argument("--out", help="output directory (default: the result's directory)")
+    pl.set_defaults(func=cmd_plot)
+
+    va = sub.add_parser("validate", help="run the validation suite (RBF vs convex vs toppra)")
+    va.add_argument("--quick", action="store_true", help="reduced setting (seconds)")
+    va.add_argument("--out", default="validation", help="output directory (default validation/)")
+    va.add_argument("--seed", type=int, default=2024, help="seed of the random orders")
+    va.add_argument("--quiet", action="store_true", help="no progress lines")
+    va.set_defaults(func=cmd_validate)
     return p
 
 

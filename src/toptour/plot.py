@@ -162,13 +162,14 @@ def save_paper_figures(problem, order, result, out_dir, history=None,
     """Write the Fig. 3-7 equivalents as PNG files in ``out_dir``; returns their paths.
 
     ``history_x`` is passed to :func:`plot_history` as ``x``.
-    Files: ``fig3_points.png``, ``fig4_history.png`` (only with ``history``),
+    Files: ``fig3_points.png``, ``fig4_history.png`` (only with a ``history`` of two or more
+    entries; an exact search's single stage has nothing to draw),
     ``fig5_path.png``, ``fig6_tool_speed.png``, ``fig7_torques.png``.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figs = [("fig3_points.png", plot_points_and_path(problem))]
-    if history:
+    if history and len(history) >= 2:
         figs.append(("fig4_history.png", plot_history(history, x=history_x)))
     figs += [("fig5_path.png", plot_points_and_path(problem, order, result)),
              ("fig6_tool_speed.png", plot_tool_speed(result)),

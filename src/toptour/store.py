@@ -162,3 +162,45 @@ class ResultStore:
 
     def __exit__(self, *exc):
         self.close()
+
+
+class StoreCache:
+    """A search's evaluation cache backed by a :class:`ResultStore` (a mapping).
+
+    Keys are the search's tour keys (tuples of ints), values ``(T, status, message)``; every
+    new value is committed at once, so a search killed part way loses nothing it finished.
+
+    Parameters
+    ----------
+    store : ResultStore
+    problem : str
+        The problem key (use a key distinct from batch evaluations' if the settings differ).
+    """
+
+    def __init__(self, store: ResultStore, problem: str):
+        self.store = store
+        self.problem = problem
+        self._mem = {tuple(r["order"]): (float(r["duration"]), r["status"], r["message"] or "")
+                     for r in store.rows(problem)}
+        self.loaded = len(self._mem)
+
+    def __contains__(self, key) -> bool:
+        return tuple(key) in self._mem
+
+    def __getitem__(self, key):
+        return self._mem[tuple(key)]
+
+    def get(self, key, default=None):
+        return self._mem.get(tuple(key), default)
+
+    def __setitem__(self, key, value) -> None:
+        key = tuple(int(i) for i in key)
+        if key in self._mem:
+            return
+        duration, status, message = value
+        self._mem[key] = (float(duration), status, message)
+        self.store.put(self.problem, key, {"status": status, "duration": float(duration),
+                                           "message": message})
+
+    def __len__(self) -> int:
+        return len(self._mem)

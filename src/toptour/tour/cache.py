@@ -142,13 +142,15 @@ class Evaluator:
         Key an order and its reverse together (see :func:`reversal_symmetry`).
     """
 
-    def __init__(self, problem, executor: Executor, symmetric: bool):
+    def __init__(self, problem, executor: Executor, symmetric: bool, cache=None):
         self.problem = problem
         self.executor = executor
         self.nodes = executor.state.nodes
         self.settings = executor.state.settings
         self.symmetric = bool(symmetric)
-        self.cache: dict[tuple, tuple[float, str, str]] = {}
+        #: tour key -> (duration, status, message); any mapping (e.g. a persistent
+        #: :class:`toptour.store.StoreCache`, so an interrupted search resumes)
+        self.cache = {} if cache is None else cache
         self.n_evaluations = 0
         self.n_distinct = 0
         self.n_infeasible = 0
@@ -210,7 +212,8 @@ def inner_options(method: str, options: dict | None) -> dict:
 
 def make_evaluator(problem, n_grid: int = 200, scheme: str | None = None,
                    method: str = "convex", options: dict | None = None, workers=None,
-                   symmetry="auto", mp_context: str | None = None) -> tuple[Evaluator, str]:
+                   symmetry="auto", mp_context: str | None = None,
+                   cache=None) -> tuple[Evaluator, str]:
     """An :class:`Evaluator` with its executor, and the reversal-symmetry verdict's reason."""
     settings = EvalSettings(problem=problem, method=method, n_grid=n_grid, scheme=scheme,
                             options=tuple(sorted(inner_options(method, options).items())))
@@ -221,4 +224,4 @@ def make_evaluator(problem, n_grid: int = 200, scheme: str | None = None,
         sym, why = False, "reversal symmetry not used (symmetry=False)"
     else:
         raise ProblemError(f"symmetry: expected 'auto' or False, got {symmetry!r}")
-    return Evaluator(problem, Executor(state, workers, mp_context), sym), why
+    return Evaluator(problem, Executor(state, workers, mp_context), sym, cache=cache), why

@@ -73,7 +73,7 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
            config_rate: float = 0.5, start=None, start_configs=None,
            surrogate: str = "joint", chunk: int = 32, max_evaluations: int | None = None,
            time_limit: float | None = None, gap_tol: float = 1e-6, batch: int = 16,
-           max_dp_bytes: float = 1.5e9) -> SearchResult:
+           max_dp_bytes: float = 1.5e9, cache=None) -> SearchResult:
     """Search the visiting order (and configurations) of least traversal time.
 
     Parameters
@@ -120,6 +120,10 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
         Orders evaluated together in the branch and bound.
     max_dp_bytes : float
         Memory allowed for the dynamic program's table (bytes).
+    cache : mapping, optional
+        Where evaluated orders are kept (tour key -> (T, status, message)); default a fresh
+        dict. A :class:`toptour.store.StoreCache` makes it persistent, so a rerun after an
+        interruption takes every completed evaluation from the store.
 
     Returns
     -------
@@ -143,7 +147,8 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
             raise ProblemError(f"{name}: expected an integer >= 1, got {v!r}")
     evaluator, sym_reason = make_evaluator(problem, n_grid=n_grid, scheme=scheme, method=inner,
                                            options=inner_options, workers=workers,
-                                           symmetry=symmetry, mp_context=mp_context)
+                                           symmetry=symmetry, mp_context=mp_context,
+                                           cache=cache)
     nodes = evaluator.nodes
     bar = Progress(progress, evaluator)
     try:
