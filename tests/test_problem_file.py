@@ -71,3 +71,24 @@ def test_bad_files_name_the_key(text, match):
 def test_missing_file():
     with pytest.raises(ProblemError, match="no such file"):
         load_problem("does/not/exist.toml")
+
+
+def test_six_axis_file_matches_library_example():
+    pytest.importorskip("pinocchio")
+    pf = load_problem("examples/six_axis.toml")
+    lib = toptour.six_axis_example()
+    assert abs(pf.problem.points - lib.points).max() < 1e-9
+    assert pf.problem.limits.tool_speed == lib.limits.tool_speed
+    r1 = pf.problem.evaluate(range(10), n_grid=60)
+    r2 = lib.evaluate(range(10), n_grid=60)
+    assert r1.duration == pytest.approx(r2.duration, rel=1e-9)
+
+
+def test_both_elbows_give_configurations():
+    pf = loads_problem(BASE.replace('preset = "paper"', 'preset = "paper"\nelbow = "both"'))
+    assert pf.problem.configurations is not None
+    assert all(c.shape == (2, 2) for c in pf.problem.configurations)
+    assert (pf.problem.points == toptour.paper_example().points).all()
+    with pytest.raises(ProblemError, match=r"\[points\] orientation"):
+        loads_problem(BASE.replace('preset = "paper"',
+                                   'preset = "paper"\norientation = [[1.0]]'))

@@ -54,7 +54,8 @@ SCHEMA: dict[str, dict[str, tuple[tuple, bool]]] = {
               "g": (_NUM, False), "file": ((str,), False), "tool_frame": ((str,), False)},
     "points": {"space": ((str,), True), "preset": ((str,), False),
                "coordinates": ((list,), False), "joints": ((list,), False),
-               "elbow": ((int,), False)},
+               "elbow": ((int, str), False), "orientation": ((list,), False),
+               "reference": ((list,), False), "configurations": ((str,), False)},
     "limits": {"torque": (_ARRAY, False), "velocity": (_ARRAY, False),
                "acceleration": (_ARRAY, False), "tool_speed": (_NUM, False)},
     "speeds": {"boundary": ((list,), False), "knot": (_ARRAY, False)},
@@ -142,14 +143,27 @@ def _robot(spec: dict, source: str):
 
         if not hasattr(Robot, "from_urdf"):
             _fail(source, "[robot] type", "URDF robots are not available in this build")
-        path = Path(spec["file"])
-        if not path.is_absolute() and source != "<string>":
-            path = Path(source).parent / path
+        if spec["file"].startswith("package:"):  # a URDF shipped with toptour
+            from importlib import resources
+
+            path = resources.files("toptour") / "data" / spec["file"][len("package:"):]
+        else:
+            path = Path(spec["file"])
+            if not path.is_absolute() and source != "<string>":
+                path = Path(source).parent / path
         return Robot.from_urdf(str(path), tool_frame=spec.get("tool_frame"))
     _fail(source, "[robot] type", f"unknown robot type {kind!r}; use 'planar_two_link' or 'urdf'")
 
 
 def _points(spec: dict, robot, source: str):
+    """Joint points, Cartesian task points (or None) and alternative configurations (or None).
+
+    Cartesian points go through IK: the planar arm's closed form (``elbow`` = 1, -1 or
+    "both"), or for any other robot the numerical IK of :mod:`toptour.ik`
+    (``orientation`` = one 3 x 3 rotation for every point, optional; ``reference`` = a
+    posture; ``configurations = "closest"`` keeps, per point, the solution closest to the
+    reference, ``"all"`` lets the search choose among every solution).
+    """
     space = spec["space"]
     given = [k for k in ("preset", "coordinates", "joints") if k in spec]
     if len(given) != 1:
@@ -157,11 +171,12 @@ def _points(spec: dict, robot, source: str):
     if space == "joint":
         if "joints" not in spec:
             _fail(source, "[points] joints", "space = 'joint' needs joints = [[...], ...]")
-        return np.array(spec["joints"], dtype=float), None
+        extra = {"elbow", "orientation", "reference", "configurations"} & spec.keys()
+        if extra:
+            _fail(source, f"[points] {sorted(extra)[0]}", "only for space = 'cartesian'")
+        return np.array(spec["joints"], dtype=float), None, None
     if space != "cartesian":
         _fail(source, "[points] space", f"unknown value {space!r}; use 'cartesian' or 'joint'")
-    if "joints" in spec:
-        _fail(source, "[points] joints", "space = 'cartesian' takes coordinates or a preset")
     if "preset" in spec:
         if spec["preset"] != "paper":
             _fail(source, "[points] preset", f"unknown preset {spec['preset']!r}; use 'paper'")
@@ -171,21 +186,43 @@ def _points(spec: dict, robot, source: str):
             task = np.array(spec["coordinates"], dtype=float)
         except (TypeError, ValueError):
             _fail(source, "[points] coordinates", "expected a list of [x, y(, z)] numbers")
-    if not hasattr(robot, "inverse_kinematics"):
-        _fail(source, "[points] space", f"{type(robot).__name__} has no inverse kinematics")
-    elbow = spec.get("elbow", 1)
+    choose = spec.get("configurations", "closest")
+    if choose not in ("closest", "all"):
+        _fail(source, "[points] configurations", f"unknown value {choose!r}; use 'closest' "
+              "or 'all'")
     try:
-        joints = robot.inverse_kinematics(task, elbow=elbow)
+        if isinstance(robot, PlanarTwoLink):
+            extra = {"orientation", "reference", "configurations"} & spec.keys()
+            if extra:
+                _fail(source, f"[points] {sorted(extra)[0]}", "not used by the planar arm's "
+                      "closed-form IK (use elbow = 1, -1 or 'both')")
+            elbow = spec.get("elbow", 1)
+            if elbow == "both":
+                from .tour.configs import planar_configurations
+
+                configs = planar_configurations(robot, task)
+                return np.array([c[0] for c in configs]), task, configs
+            return robot.inverse_kinematics(task, elbow=elbow), task, None
+        if "elbow" in spec:
+            _fail(source, "[points] elbow", "only for the planar arm; use reference / "
+                  "configurations for other robots")
+        from .ik import select_configurations, task_configurations
+
+        orient = None if "orientation" not in spec else np.array(spec["orientation"], float)
+        ref = None if "reference" not in spec else np.array(spec["reference"], float)
+        configs = task_configurations(robot, task, orient, reference=ref,
+                                      rng=np.random.default_rng(0))
+        joints = select_configurations(configs, ref)
+        return joints, task, (configs if choose == "all" else None)
     except ProblemError as exc:
         _fail(source, "[points]", str(exc))
-    return joints, task
 
 
 def parse_problem(doc: dict, source: str = "<string>") -> ProblemFile:
     """Build a :class:`ProblemFile` from parsed TOML (a dict)."""
     _check_tables(doc, source)
     robot = _robot(doc["robot"], source)
-    joints, task = _points(doc["points"], robot, source)
+    joints, task, configs = _points(doc["points"], robot, source)
     lim = doc.get("limits", {})
     speeds = doc.get("speeds", {})
     inner_doc = doc.get("inner", {})
@@ -198,7 +235,7 @@ def parse_problem(doc: dict, source: str = "<string>") -> ProblemFile:
             velocity_limit=lim.get("velocity"), acceleration_limit=lim.get("acceleration"),
             tool_speed_limit=lim.get("tool_speed"), knot_speed=speeds.get("knot"),
             boundary_speed=tuple(boundary), path=inner_doc.get("path", "hermite"),
-            task_points=task)
+            task_points=task, configurations=configs)
     except ProblemError as exc:
         _fail(source, "problem", str(exc))
     inner = {"method": inner_doc.get("method", "convex"), "n_grid": inner_doc.get("n_grid", 200),
