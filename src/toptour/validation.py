@@ -56,17 +56,15 @@ class Setting:
     conv_ns: tuple
     slsqp_ns: tuple
     slsqp_max_iter: int
-    search_random: int  # random orders sampled by the fallback search
-    search_budget: int  # evaluations of its descent
     readings_paths: tuple
     gravity_free: bool
 
 
 FULL = Setting("full", 20, 200, ("textbook", "paper"), (1, -1), (None, 2.0), (1, 2, 4),
                (0.01, 0.1, 1.0), (50, 100, 200, 400, 800, 1600), (25, 50, 100, 200), 500,
-               1000, 1500, ("hermite", "cubic"), True)
+               ("hermite", "cubic"), True)
 QUICK = Setting("quick", 2, 40, ("textbook",), (1,), (None, 2.0), (2,), (0.1, 1.0), (20, 40),
-                (20,), 200, 40, 60, ("hermite",), False)
+                (20,), 200, ("hermite",), False)
 
 
 def method_specs(setting: Setting):
@@ -110,71 +108,29 @@ def solve_one(timing, method: str, n_grid: int, options: dict) -> dict:
 
 
 # -- the best order known ---------------------------------------------------------------------
-def best_known_order(problem, rng, n_random: int, budget: int, n_grid: int = 200):
-    """The best visiting order this run knows for ``problem``, the history and its source.
+def best_known_order(problem, rng, n_grid: int = 200):
+    """The best visiting order for ``problem``, its T, the search history and its source.
 
-    Uses ``toptour.search`` when the package has it (the tour search is developed on another
-    branch; the call below is its expected entry point, and any mismatch falls back with the
-    reason recorded); otherwise a small honest search of its own: ``n_random`` random orders,
-    then first-improvement descent over all swaps and all segment reversals (2-opt moves) of
-    the best feasible one, on the true T (convex, hull scheme), within ``budget`` evaluations.
-    Returns ``(order or None, T, history, source)``.
+    ``toptour.search(method="exact")``: with the knot speeds prescribed, a dynamic program
+    over exact segment times; rest to rest, branch and bound on segment lower bounds; both
+    prove optimality for the discretized problem (convex, hull scheme, N = ``n_grid``). The
+    exact search needs the Hermite path; for other paths the GA followed by local search is
+    used, and the source says so. Returns ``(order or None, T, history, source, status)``.
     """
-    note = ""
-    if hasattr(toptour, "search"):
-        try:
-            res = toptour.search.search(problem, rng=rng)
-            hist = [dict(h) for h in getattr(res, "history", [])]
-            return list(res.order), float(res.duration), hist, "toptour.search"
-        except Exception as exc:  # noqa: BLE001 - record why and fall back
-            note = f" (toptour.search present but not usable here: {exc!r})"
-    source = ("validation's own search: random sampling, then swap/2-opt descent on the true "
-              f"T (convex, hull, N = {n_grid}){note}")
-    n = problem.n_points
-    cache: dict = {}
-    history = []
-
-    def T(order) -> float:
-        key = tuple(int(i) for i in order)
-        if key not in cache:
-            r = problem.evaluate(list(key), n_grid=n_grid)
-            cache[key] = r.duration if r.success else math.inf
-        return cache[key]
-
-    best, best_T = None, math.inf
-    for _ in range(n_random):
-        o = rng.permutation(n)
-        t = T(o)
-        if t < best_T:
-            best, best_T = list(map(int, o)), t
-            history.append({"stage": len(history), "evaluations": len(cache), "best": t,
-                            "phase": "random"})
-    if best is None:
-        return None, math.inf, history, source
-    evals0 = len(cache)
-    improved = True
-    while improved and len(cache) - evals0 < budget:
-        improved = False
-        moves = [("swap", i, j) for i in range(n) for j in range(i + 1, n)]
-        moves += [("rev", i, j) for i in range(n) for j in range(i + 2, n + 1)]
-        for k in rng.permutation(len(moves)):
-            kind, i, j = moves[k]
-            cand = list(best)
-            if kind == "swap":
-                cand[i], cand[j] = cand[j], cand[i]
-            else:
-                cand[i:j] = cand[i:j][::-1]
-            t = T(cand)
-            if t < best_T - 1e-12:
-                best, best_T, improved = cand, t, True
-                history.append({"stage": len(history), "evaluations": len(cache), "best": t,
-                                "phase": "descent"})
-                break
-            if len(cache) - evals0 >= budget:
-                break
-    history.append({"stage": len(history), "evaluations": len(cache), "best": best_T,
-                    "phase": "end"})
-    return best, best_T, history, source
+    seed = int(rng.integers(2**31 - 1))
+    try:
+        res = toptour.search(problem, method="exact", n_grid=n_grid, seed=seed,
+                             progress=False)
+        source = "toptour.search(method='exact')"
+    except toptour.ProblemError as exc:
+        res = toptour.search(problem, method="ga+local", n_grid=n_grid, seed=seed,
+                             progress=False)
+        source = f"toptour.search(method='ga+local') (exact not applicable: {exc})"
+    order = list(res.order) if res.order else None
+    hist = [dict(h) for h in res.history]
+    if hist:
+        hist[-1].setdefault("evaluations", res.n_evaluations)
+    return order, float(res.duration), hist, source, res.status
 
 
 # -- sections ---------------------------------------------------------------------------------
@@ -207,13 +163,13 @@ def run_readings(setting: Setting, rng, log):
     for model, elbow, knot, path, grav in readings:
         prob = _problem(model, elbow, knot, path, grav)
         t0 = time.perf_counter()
-        order, T, hist, source = best_known_order(
-            prob, rng, setting.search_random, setting.search_budget, n_grid=setting.n_grid)
+        order, T, hist, source, status = best_known_order(prob, rng, n_grid=setting.n_grid)
         row = {"model": model, "elbow": elbow, "knot_speed": knot, "path": path,
                "gravity": grav, "name": variant_name(model, elbow, knot, path, grav),
                "order": order, "T_convex": T if math.isfinite(T) else None,
                "evaluations": hist[-1]["evaluations"] if hist else 0,
-               "search_time": time.perf_counter() - t0, "source": source, "history": hist}
+               "search_time": time.perf_counter() - t0, "source": source, "history": hist,
+               "status": status}
         if order is not None:
             timing = prob.timing(order)
             row["length"] = timing.tool_path_length()
@@ -538,10 +494,11 @@ def write_report(out: Path, setting, records, summary, conv, slsqp, readings, st
     # 5. paper numbers
     lines += ["## 5. The paper's numbers: 1.3316 s and 6.087 m", ""]
     src = {r["source"] for r in readings}
+    n_proven = sum(r.get("status") == "optimal" for r in readings)
     lines += ["Best order per reading found by " + "; ".join(sorted(src))
-              + f" ({setting.search_random} random orders, then at most "
-              f"{setting.search_budget} descent evaluations). "
-              "Nothing is tuned to match.", ""]
+              + f"; {n_proven} of {len(readings)} are proven optimal for the discretized "
+              "problem (the others: the search's best, not proven). Nothing is tuned to "
+              "match.", ""]
     prow = []
     for r in readings:
         prow.append([r["name"], str(r["order"]) if r["order"] else "none feasible found",
@@ -559,8 +516,13 @@ def write_report(out: Path, setting, records, summary, conv, slsqp, readings, st
         lines += [f"Reading: {best['name']}; order {best['order']} (0-based), "
                   f"T = {best['T_convex']:.4f} s (convex/hull, N = {setting.n_grid}), tool path "
                   f"{best['length']:.3f} m; found by {best['source']}.", ""]
-        fig4 = "Fig. 4: best T against evaluations (the search's history; the paper plots GA " \
-            "generations)"
+        g = best.get("ga", {})
+        fig4 = (f"Fig. 4: the paper's GA ({g.get('pop_size')} x {g.get('max_gen')}, seed "
+                f"{g.get('seed')}) on the same problem, best T per generation: it ends at "
+                f"{_f(g.get('duration'))} s, first reached at generation "
+                f"{g.get('first_generation_at_best')} ({g.get('n_distinct')} distinct inner "
+                f"solves, {_f(g.get('wall_time'), '.1f')} s); the exact search's optimum is "
+                f"{best['T_convex']:.4f} s (the paper: best at generation 38)")
         for key, title in (("fig3", "Fig. 3: task points"), ("fig4", fig4),
                            ("fig5", "Fig. 5: traversal path"),
                            ("fig6", "Fig. 6: tool speed (convex and RBF)"),
@@ -785,8 +747,18 @@ def run(quick: bool = False, out_dir="validation", seed: int = 2024, log=print) 
         prob = _problem(best["model"], best["elbow"], best["knot_speed"])
         res = prob.evaluate(best["order"], n_grid=setting.n_grid)
         res_rbf = prob.evaluate(best["order"], method="rbf", n_grid=setting.n_grid)
-        paths = plot.save_paper_figures(prob, best["order"], res, figdir,
-                                        history=best["history"], history_x="evaluations")
+        # Fig. 4 is the paper's GA history: run it (seeded) on the same problem
+        full = setting.name == "full"
+        ga = toptour.search(prob, method="ga", seed=seed, n_grid=setting.n_grid,
+                            pop_size=40 if full else 8, max_gen=100 if full else 4,
+                            progress=False)
+        gens = [h["generation"] for h in ga.history if h.get("best", math.inf) <= ga.duration
+                * (1 + 1e-9)]
+        best["ga"] = {"duration": ga.duration, "order": ga.order, "seed": seed,
+                      "pop_size": 40 if full else 8, "max_gen": 100 if full else 4,
+                      "first_generation_at_best": gens[0] if gens else None,
+                      "n_distinct": ga.n_distinct, "wall_time": ga.wall_time}
+        paths = plot.save_paper_figures(prob, best["order"], res, figdir, history=ga.history)
         for p in paths:
             figs[p.stem.split("_")[0]] = p
         if res_rbf.success:
