@@ -343,6 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
     va.add_argument("--seed", type=int, default=2024, help="seed of the random orders")
     va.add_argument("--quiet", action="store_true", help="no progress lines")
     va.set_defaults(func=cmd_validate)
+    for action in sub.choices.values():  # --debug after the command name works too
+        action.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     return p
 
 
