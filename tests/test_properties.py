@@ -97,3 +97,22 @@ def test_huge_sdot_squared(torque):
         range(4), n_grid=60)
     # gravity is negligible against these limits: T ~ 1 / sqrt(torque)
     assert r.duration == pytest.approx(ref.duration * np.sqrt(1e4 / torque), rel=0.02)
+
+
+@pytest.mark.parametrize("r", [1.8, 1.8 - 1e-12, 0.2, 0.2 + 1e-12])
+def test_near_singular_ik(r):
+    """At the edge of the workspace (arm stretched or folded) IK still inverts FK."""
+    for th in np.linspace(-3.0, 3.0, 7):
+        p = r * np.array([np.cos(th), np.sin(th)])
+        for elbow in (1, -1):
+            q = ROBOT.inverse_kinematics(p, elbow=elbow)
+            np.testing.assert_allclose(ROBOT.forward_kinematics(q), p, atol=1e-6)
+
+
+def test_solver_stopped_early_is_never_optimal():
+    prob = TraversalProblem(ROBOT, straight_line(0.5), torque_limit=140.0)
+    r = prob.evaluate(range(4), n_grid=60, max_iter=3)
+    assert r.status in ("inaccurate", "solver_error")
+    assert "Clarabel" in r.message
+    if r.status == "solver_error":
+        assert r.duration == float("inf")
