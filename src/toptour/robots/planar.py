@@ -61,19 +61,15 @@ class PlanarTwoLink(Robot):
             raise ProblemError(f"model: unknown value {self.model!r}; choose 'textbook' or 'paper'")
 
     # -- dynamics ---------------------------------------------------------------------------
-    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        """Joint torques (N·m), shape ``(K, 2)``; see the class docstring for the model."""
-        q, single = as_rows(q, 2)
-        qd, _ = as_rows(qd, 2, "qd")
-        qdd, _ = as_rows(qdd, 2, "qdd")
+    def _terms(self, q, qd):
+        """Inertia entries, Coriolis/centrifugal vector at ``qd`` and gravity, each (K,)."""
         l1, l2, m1, m2, g = self.l1, self.l2, self.m1, self.m2, self.g
         c2 = np.cos(q[:, 1])
-        s2 = np.sin(q[:, 1])
         c12 = np.cos(q[:, 0] + q[:, 1])
         m11 = (m1 + m2) * l1**2 + m2 * l2**2 + 2 * m2 * l1 * l2 * c2
         m12 = m2 * l2**2 + m2 * l1 * l2 * c2
-        m22 = m2 * l2**2
-        h = m2 * l1 * l2 * s2
+        m22 = np.full_like(c2, m2 * l2**2)
+        h = m2 * l1 * l2 * np.sin(q[:, 1])
         v1, v2 = qd[:, 0], qd[:, 1]
         if self.model == "textbook":
             cor1 = -h * (2 * v1 * v2 + v2**2)
@@ -83,7 +79,14 @@ class PlanarTwoLink(Robot):
             cor1 = -h * v1**2 - 2 * h * v1 * v2
             cor2 = h * v2**2
             grav1 = g * ((m1 + m2) * l1 * c2 + m2 * l2 * c12)
-        grav2 = g * m2 * l2 * c12
+        return m11, m12, m22, cor1, cor2, grav1, g * m2 * l2 * c12
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """Joint torques (N·m), shape ``(K, 2)``; see the class docstring for the model."""
+        q, single = as_rows(q, 2)
+        qd, _ = as_rows(qd, 2, "qd")
+        qdd, _ = as_rows(qdd, 2, "qdd")
+        m11, m12, m22, cor1, cor2, grav1, grav2 = self._terms(q, qd)
         tau = np.empty_like(q)
         tau[:, 0] = m11 * qdd[:, 0] + m12 * qdd[:, 1] + cor1 + grav1
         tau[:, 1] = m12 * qdd[:, 0] + m22 * qdd[:, 1] + cor2 + grav2
@@ -92,34 +95,19 @@ class PlanarTwoLink(Robot):
     def path_dynamics(self, q, dq, ddq):
         """``m, c, g`` of ``tau = m b + c a + g`` in closed form (one pass of trigonometry).
 
-        Same values as the generic :meth:`Robot.path_dynamics` (three inverse-dynamics calls),
-        which a test checks; shapes (K, 2), N·m.
+        ``m = M q'``, ``c = M q'' + C(q, q') q'``, ``g = G``: the same values as the generic
+        :meth:`Robot.path_dynamics` (three inverse-dynamics calls), which a test checks;
+        shapes (K, 2), N·m.
         """
         q = np.asarray(q, dtype=float)
         dq = np.asarray(dq, dtype=float)
         ddq = np.asarray(ddq, dtype=float)
-        l1, l2, m1, m2, g = self.l1, self.l2, self.m1, self.m2, self.g
-        c2 = np.cos(q[:, 1])
-        s2 = np.sin(q[:, 1])
-        c12 = np.cos(q[:, 0] + q[:, 1])
-        m11 = (m1 + m2) * l1**2 + m2 * l2**2 + 2 * m2 * l1 * l2 * c2
-        m12 = m2 * l2**2 + m2 * l1 * l2 * c2
-        m22 = m2 * l2**2
-        h = m2 * l1 * l2 * s2
+        m11, m12, m22, cor1, cor2, grav1, grav2 = self._terms(q, dq)
         v1, v2 = dq[:, 0], dq[:, 1]
-        if self.model == "textbook":
-            cor1 = -h * (2 * v1 * v2 + v2**2)
-            cor2 = h * v1**2
-            grav1 = g * ((m1 + m2) * l1 * np.cos(q[:, 0]) + m2 * l2 * c12)
-        else:
-            cor1 = -h * v1**2 - 2 * h * v1 * v2
-            cor2 = h * v2**2
-            grav1 = g * ((m1 + m2) * l1 * c2 + m2 * l2 * c12)
         m = np.column_stack([m11 * v1 + m12 * v2, m12 * v1 + m22 * v2])
         c = np.column_stack([m11 * ddq[:, 0] + m12 * ddq[:, 1] + cor1,
                              m12 * ddq[:, 0] + m22 * ddq[:, 1] + cor2])
-        gv = np.column_stack([grav1, g * m2 * l2 * c12])
-        return m, c, gv
+        return m, c, np.column_stack([grav1, grav2])
 
     def mass_matrix(self, q) -> np.ndarray:
         """Inertia matrix ``M(q)``, shape ``(K, 2, 2)`` in kg·m^2 (same in both variants)."""
