@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 import toptour
-from toptour.tour.result import _plain
+from toptour._util import plain
 
 #: searcher name -> keyword arguments of toptour.search
 SEARCHERS = {
@@ -158,7 +158,7 @@ def main():
     conf = [] if args.no_configs else configs_study(args.n_grid, args.workers)
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(_plain({"runs": [{**{k: v for k, v in r.items() if k != "res"},
+            json.dump(plain({"runs": [{**{k: v for k, v in r.items() if k != "res"},
                                         "result": r["res"].to_dict()} for r in rows],
                               "configurations": conf}), fh, indent=1)
 

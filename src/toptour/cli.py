@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._util import plain
 from .errors import ProblemError, ToptourError
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_INTERRUPT = 0, 1, 2, 130
@@ -23,16 +24,6 @@ EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_INTERRUPT = 0, 1, 2, 130
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # usage errors are bad input: one line, exit 2
         raise ProblemError(f"{self.prog}: {message}")
-
-
-def _jsonable(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    return x
 
 
 def _progress(total: int, desc: str, quiet: bool):
@@ -88,7 +79,7 @@ def write_rows(path, rows: list[dict]) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.suffix.lower() == ".json":
-            path.write_text(json.dumps(_jsonable(rows), indent=1) + "\n", encoding="utf-8")
+            path.write_text(json.dumps(plain(rows), indent=1) + "\n", encoding="utf-8")
             return
         cols = ["order", "status", "duration", "message", "method", "scheme", "n_grid",
                 "iterations", "solve_time"]
@@ -144,7 +135,7 @@ def cmd_evaluate(args) -> int:
     if args.out:
         write_rows(args.out, rows)
     if args.json:
-        print(json.dumps(_jsonable(rows)))
+        print(json.dumps(plain(rows)))
     else:
         best = min(rows, key=lambda r: r["duration"] if r["duration"] is not None else math.inf)
         n_ok = sum(r["status"] in ("optimal", "inaccurate") for r in rows)
@@ -232,7 +223,7 @@ def cmd_solve(args) -> int:
             files += figs
             record["figures"] = [Path(f).name for f in figs]
     try:
-        (out / "result.json").write_text(json.dumps(_jsonable(record), indent=1) + "\n")
+        (out / "result.json").write_text(json.dumps(plain(record), indent=1) + "\n")
     except OSError as exc:
         raise ProblemError(f"{out / 'result.json'}: cannot write: {exc.strerror}") from None
     files.insert(0, out / "result.json")
@@ -240,7 +231,7 @@ def cmd_solve(args) -> int:
         summary = dict(record["search"])
         summary.update({"tool_path_length": record.get("tool_path_length"),
                         "files": [str(f) for f in files]})
-        print(json.dumps(_jsonable(summary)))
+        print(json.dumps(plain(summary)))
     else:
         if res.result is None:
             print(f"no feasible order: {res.extra.get('message', '')}; reasons: "

@@ -3,20 +3,18 @@
 Every back end yields ``(index, summary)`` pairs as results arrive, ``summary`` being
 :meth:`Parameterization.summary` plus the order, so a caller can store each one at once.
 Workers get the problem once (pool initializer, or ``Client.scatter``) and run with BLAS
-threads pinned to one per worker.
+threads pinned to one per worker (as the search's pool, :mod:`toptour.tour.parallel`).
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from .errors import ProblemError, SolverError
+from .tour.parallel import DEFAULT_CONTEXT, pin_threads, resolve_workers
 
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-                "BLIS_NUM_THREADS", "NUMEXPR_NUM_THREADS", "RAYON_NUM_THREADS")
 _worker_state: dict = {}
 
 
@@ -30,6 +28,7 @@ def evaluate_one(problem, order, inner: dict) -> dict:
 
 
 def _init_worker(problem, inner):
+    pin_threads()
     _worker_state["problem"] = problem
     _worker_state["inner"] = inner
 
@@ -38,27 +37,10 @@ def _work(order):
     return evaluate_one(_worker_state["problem"], order, _worker_state["inner"])
 
 
-def default_workers() -> int:
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-               else (os.cpu_count() or 1))
-
-
 def local_pool(workers: int, initializer=None, initargs=()) -> ProcessPoolExecutor:
-    """A process pool whose workers run single-threaded BLAS (forkserver start)."""
-    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-    try:
-        for k in _THREAD_VARS:
-            os.environ[k] = "1"
-        ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods()
-                             else "spawn")
-        return ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                   initializer=initializer, initargs=initargs)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    """A process pool of clean ("spawn") interpreters."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(DEFAULT_CONTEXT),
+                               initializer=initializer, initargs=initargs)
 
 
 def evaluate_orders(problem, orders: Sequence, inner: dict, workers: int | None = None,
@@ -79,9 +61,7 @@ def evaluate_orders(problem, orders: Sequence, inner: dict, workers: int | None 
     if scheduler is not None:
         yield from _dask(problem, orders, inner, scheduler)
         return
-    workers = default_workers() if workers is None else int(workers)
-    if workers < 1:
-        raise ProblemError(f"workers: must be >= 1, got {workers}")
+    workers = resolve_workers(workers)
     if workers == 1 or len(orders) <= 1:
         for i, order in enumerate(orders):
             yield i, evaluate_one(problem, order, inner)

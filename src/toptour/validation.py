@@ -32,6 +32,7 @@ import numpy as np
 
 import toptour
 from toptour import plot
+from toptour._util import plain
 from toptour.robots import PlanarTwoLink
 from toptour.topp import rbf
 
@@ -700,18 +701,6 @@ def findings_paper(readings):
 
 
 # -- driver -----------------------------------------------------------------------------------
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
 def run(quick: bool = False, out_dir="validation", seed: int = 2024, log=print) -> Path:
     """Run the suite and write ``report.md``, ``results.json`` and ``figures/`` to ``out_dir``."""
     setting = QUICK if quick else FULL
@@ -782,6 +771,6 @@ def run(quick: bool = False, out_dir="validation", seed: int = 2024, log=print) 
                "readings": [{k: v for k, v in r.items() if k != "history"} for r in readings],
                "best": None if best is None else {k: v for k, v in best.items()
                                                  if k != "history"}}
-    (out / "results.json").write_text(json.dumps(_jsonable(results), separators=(",", ":")))
+    (out / "results.json").write_text(json.dumps(plain(results), separators=(",", ":")))
     log(f"[validation:{setting.name}] done in {elapsed:.0f} s")
     return report

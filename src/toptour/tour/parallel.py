@@ -49,14 +49,20 @@ _STATE: WorkerState | None = None
 _LIMITS = None  # keeps threadpoolctl's limiter alive in a worker
 
 
-def _init_worker(payload: bytes) -> None:
-    global _STATE, _LIMITS
+def pin_threads() -> None:
+    """Limit this process's BLAS/OpenMP pools to one thread (one worker, one core)."""
+    global _LIMITS
     try:
         from threadpoolctl import threadpool_limits
 
         _LIMITS = threadpool_limits(limits=1)
     except ImportError:  # pragma: no cover - threadpoolctl is a dependency
         pass
+
+
+def _init_worker(payload: bytes) -> None:
+    global _STATE
+    pin_threads()
     _STATE = pickle.loads(payload)
 
 

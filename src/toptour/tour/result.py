@@ -2,24 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+
+from .._util import plain
 
 #: what ``SearchResult.status`` can be
 SEARCH_STATUSES = ("optimal", "feasible", "infeasible")
-
-
-def _plain(x):
-    """``x`` as plain JSON-able python: numpy scalars/arrays to python, inf/nan to None."""
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if hasattr(x, "tolist"):
-        return _plain(x.tolist())
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    return x
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,7 +78,7 @@ class SearchResult:
 
     def to_dict(self) -> dict:
         """Plain JSON-able python (inf as None, the inner result as its summary)."""
-        return _plain({
+        return plain({
             "order": list(self.order),
             "configs": None if self.configs is None else list(self.configs),
             "duration": float(self.duration),
