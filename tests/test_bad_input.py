@@ -152,7 +152,7 @@ def cli_cases(tmp_path):
         "output-under-a-file": (["evaluate", good, "--orders", str(orders), "--n-grid", "30",
                                  "--out", str(not_a_dir / "r.csv")], "cannot write"),
         "bad-workers": (["evaluate", good, "--orders", str(orders), "--workers", "0"],
-                        "workers: expected None \(all cores\) or an integer >= 1"),
+                        r"workers: expected None \(all cores\) or an integer >= 1"),
     }
 
 
