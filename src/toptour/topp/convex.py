@@ -269,7 +269,7 @@ def _run_clarabel(pat: _ConePattern, q, A, b, settings, reuse: bool):
             if pat.solver is None:
                 pat.solver = clarabel.DefaultSolver(pat.P, q, A, b, pat.cones, settings)
             else:  # values only: the sparsity pattern is the pattern's own
-                pat.solver.update(q=q, A=A.data, b=b)
+                pat.solver.update(A=A.data, b=b)  # q = 2 ds: fixed by the grid, in the key
             return pat.solver.solve()
         finally:
             pat.lock.release()
