@@ -8,6 +8,16 @@ import pytest
 import toptour
 from toptour.robots.base import Robot, as_rows
 
+#: the paper example as a minimal problem file (points by preset, torque limit only)
+PAPER_TOML = """[robot]
+type = "planar_two_link"
+[points]
+space = "cartesian"
+preset = "paper"
+[limits]
+torque = 140.0
+"""
+
 #: an order of the paper example that is feasible with the paper's 2 m/s knot speeds
 #: (found by random sampling; about 0.5% of random orders are feasible)
 KNOT_FEASIBLE_ORDER = [4, 3, 7, 2, 9, 10, 8, 5, 0, 6, 1]

@@ -9,6 +9,7 @@ import stat
 
 import numpy as np
 import pytest
+from conftest import PAPER_TOML
 
 from toptour import NoSolutionError, PlanarTwoLink, ProblemError, TraversalProblem
 from toptour.cli import main as cli
@@ -33,14 +34,7 @@ def paper_file(tmp_path, text):
     return str(f)
 
 
-GOOD_TOML = """[robot]
-type = "planar_two_link"
-[points]
-space = "cartesian"
-preset = "paper"
-[limits]
-torque = 140.0
-"""
+GOOD_TOML = PAPER_TOML
 
 LIB = [
     # (id, callable, expected exception or status, message pattern)

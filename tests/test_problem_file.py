@@ -1,18 +1,11 @@
 import pytest
+from conftest import PAPER_TOML
 
 import toptour
 from toptour import ProblemError
 from toptour.problem_file import load_problem, loads_problem
 
-BASE = """
-[robot]
-type = "planar_two_link"
-[points]
-space = "cartesian"
-preset = "paper"
-[limits]
-torque = 140.0
-"""
+BASE = PAPER_TOML
 
 
 def test_paper_file_matches_library_example():
