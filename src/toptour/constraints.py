@@ -97,17 +97,6 @@ class Limits:
                 "tool_speed_limit", tool_speed, allow_inf=True),
         )
 
-    def as_dict(self) -> dict:
-        """Plain-python description (lists), for result files."""
-        def pair(p):
-            return None if p is None else [p[0].tolist(), p[1].tolist()]
-        return {
-            "torque": pair(self.torque),
-            "velocity": None if self.velocity is None else self.velocity.tolist(),
-            "acceleration": pair(self.acceleration),
-            "tool_speed": self.tool_speed,
-        }
-
     @property
     def needs_tool_jacobian(self) -> bool:
         return self.tool_speed is not None and np.isfinite(self.tool_speed)

@@ -113,12 +113,6 @@ class PiecewiseCubicPath:
             raise ProblemError(f"order: must be 0, 1 or 2, got {order!r}")
         return self.evaluate(s, side=side)[order]
 
-    def joint_length(self, n: int = 2000) -> float:
-        """Euclidean joint-space arc length (rad), by the trapezoid rule on ``n`` points."""
-        s = np.linspace(0.0, 1.0, n)
-        speed = np.linalg.norm(self.evaluate(s)[1], axis=1)
-        return float(np.trapezoid(speed, s))
-
 
 class HermitePath(PiecewiseCubicPath):
     """The paper's cubic Hermite path (eq. 5-7) through ``points`` in the given order.

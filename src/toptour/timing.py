@@ -418,9 +418,3 @@ class TimingProblem:
         s = np.linspace(0.0, 1.0, n)
         return float(np.trapezoid(self.tool_speed_factor(s), s))
 
-
-def make_limits(robot: Robot, torque=None, velocity=None, acceleration=None,
-                tool_speed=None) -> Limits:
-    """:meth:`Limits.create` for ``robot``'s number of joints."""
-    return Limits.create(robot.n_dof, torque=torque, velocity=velocity,
-                         acceleration=acceleration, tool_speed=tool_speed)
