@@ -214,6 +214,13 @@ def _merged_bounds(grid: Grid, interval, alpha, mvc):
     return parts
 
 
+def _bernstein_middle(P, Q, Pm, Qm):
+    """The middle Bernstein coefficient ``2 v(1/2) - (v(0) + v(1)) / 2`` of each interval's
+    row values, as (P, Q) pairs: ``P, Q`` hold the interval ends interleaved (rows 2k, 2k+1),
+    ``Pm, Qm`` the midpoints (N, R)."""
+    return 2 * Pm - 0.5 * (P[0::2] + P[1::2]), 2 * Qm - 0.5 * (Q[0::2] + Q[1::2])
+
+
 def _pairs(rows: RowSet, alpha, inv2ds):
     """(P, Q) of canonical rows evaluated where a = alpha a_k + (1 - alpha) a_{k+1}."""
     al = np.asarray(alpha, dtype=float)[:, None]
@@ -368,11 +375,12 @@ class TimingProblem:
                 ends, mids = fo.take(slice(0, E)), fo.take(slice(E, None))
                 bound_parts = _merged_bounds(grid, interval, alpha, _speed_bounds(ends))
                 # Bernstein middle rows, one per speed limit (they differ per limit, so they
-                # do not merge): 2 v(1/2) - (v(0) + v(1)) / 2 <= v_max^2, v = A a (B = 0)
-                A0, A1, Am = ends.A[0::2], ends.A[1::2], mids.A
+                # do not merge); speed rows have no offset, so the bound is v_max^2 itself
+                Ph, Qh = _bernstein_middle(
+                    *_pairs(ends, alpha, inv2ds[interval]),
+                    *_pairs(mids, np.full(grid.n_intervals, 0.5), inv2ds))
                 for j in range(fo.n_rows):
-                    bound_parts.append((np.arange(grid.n_intervals), Am[:, j] - 0.5 * A0[:, j],
-                                        Am[:, j] - 0.5 * A1[:, j],
+                    bound_parts.append((np.arange(grid.n_intervals), Ph[:, j], Qh[:, j],
                                         np.full(grid.n_intervals, fo.hi[0, j])))
             else:
                 bound_parts = _merged_bounds(grid, interval, alpha, _speed_bounds(fo))
@@ -387,15 +395,14 @@ class TimingProblem:
         P, Q = _pairs(rows, alpha, inv2ds[interval])
         lo, hi = rows.lo, rows.hi
         if scheme == "hull":
-            Pm, Qm = _pairs(mid, np.full(grid.n_intervals, 0.5), inv2ds)
-            # Bernstein middle coefficient: 2 v(1/2) - (v(0) + v(1)) / 2, v = row + offset
-            P0, P1 = P[0::2], P[1::2]
-            Q0, Q1 = Q[0::2], Q[1::2]
+            # Bernstein middle coefficient of v = row + offset
+            Ph, Qh = _bernstein_middle(P, Q, *_pairs(mid, np.full(grid.n_intervals, 0.5),
+                                                     inv2ds))
             off = 2 * mid.offset - 0.5 * (rows.offset[0::2] + rows.offset[1::2])
             phys_lo = rows.lo[:1] + rows.offset[:1]  # limits themselves: constant along s
             phys_hi = rows.hi[:1] + rows.offset[:1]
-            P = np.concatenate([P, 2 * Pm - 0.5 * (P0 + P1)])
-            Q = np.concatenate([Q, 2 * Qm - 0.5 * (Q0 + Q1)])
+            P = np.concatenate([P, Ph])
+            Q = np.concatenate([Q, Qh])
             lo = np.concatenate([lo, phys_lo - off])
             hi = np.concatenate([hi, phys_hi - off])
             interval = np.concatenate([interval, np.arange(grid.n_intervals)])

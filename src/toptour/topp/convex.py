@@ -82,6 +82,16 @@ def estimate_scale(disc) -> float:
     return sigma if np.isfinite(sigma) and sigma > 0 else 1.0
 
 
+def _row_weight(P, Q, bound):
+    """Each row side's divisor: the largest of |P|, |Q| and |bound| (in units where a~ ~ 1),
+    so a row whose coefficients are tiny against its bound (a joint that barely moves)
+    becomes a harmless row, not one with an enormous right-hand side."""
+    with np.errstate(invalid="ignore"):
+        w = np.maximum(np.maximum(np.abs(P), np.abs(Q)),
+                       np.where(np.isfinite(bound), np.abs(bound), 0.0))
+    return np.where(w > 0, w, 1.0)
+
+
 def scaled_rows(disc) -> ScaledRows:
     """The rows with finite bounds, scaled by sigma and normalized, as ``... <= rhs``."""
     sigma = estimate_scale(disc)
@@ -91,22 +101,14 @@ def scaled_rows(disc) -> ScaledRows:
     k = np.broadcast_to(disc.interval[:, None], (E, R))
     fin_hi = np.isfinite(disc.hi[0]) if R else np.zeros(0, bool)
     fin_lo = np.isfinite(disc.lo[0]) if R else np.zeros(0, bool)
-    # each side of each row divided by the largest of |P|, |Q| and |bound| (a~ ~ 1): a row
-    # whose coefficients are tiny against its bound (a joint that barely moves) becomes a
-    # harmless row, not one with an enormous right-hand side
-    coef = np.maximum(np.abs(P), np.abs(Q))
-    with np.errstate(invalid="ignore"):
-        w_hi = np.maximum(coef, np.where(np.isfinite(disc.hi), np.abs(disc.hi), 0.0))
-        w_lo = np.maximum(coef, np.where(np.isfinite(disc.lo), np.abs(disc.lo), 0.0))
-    w_hi = np.where(w_hi > 0, w_hi, 1.0)
-    w_lo = np.where(w_lo > 0, w_lo, 1.0)
+    w_hi, w_lo = _row_weight(P, Q, disc.hi), _row_weight(P, Q, disc.lo)
     parts_k = [k[:, fin_hi].ravel(), k[:, fin_lo].ravel()]
     parts_p = [(P / w_hi)[:, fin_hi].ravel(), (-P / w_lo)[:, fin_lo].ravel()]
     parts_q = [(Q / w_hi)[:, fin_hi].ravel(), (-Q / w_lo)[:, fin_lo].ravel()]
     parts_r = [(disc.hi / w_hi)[:, fin_hi].ravel(), (-disc.lo / w_lo)[:, fin_lo].ravel()]
     if disc.bound_hi.size:  # merged speed bounds, scaled and normalized the same way
         bp, bq, bh = disc.bound_P * sigma, disc.bound_Q * sigma, disc.bound_hi
-        wb = np.maximum(np.maximum(bp, bq), bh)
+        wb = _row_weight(bp, bq, bh)
         parts_k.append(disc.bound_interval)
         parts_p.append(bp / wb)
         parts_q.append(bq / wb)
