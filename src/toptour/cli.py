@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import sys
@@ -104,8 +105,7 @@ def cmd_evaluate(args) -> int:
     for key in ("method", "n_grid", "scheme"):
         if getattr(args, key) is not None:
             inner[key] = getattr(args, key)
-    pf = type(pf)(problem=pf.problem, inner=inner, search=pf.search, source=pf.source,
-                  data=pf.data)
+    pf = dataclasses.replace(pf, inner=inner)
     orders = read_orders(args.orders, pf.problem.n_points)
     key = pf.problem_key()
     store = ResultStore(args.store) if args.store else None
@@ -205,7 +205,7 @@ def cmd_solve(args) -> int:
         if store is not None:
             store.close()
     record = {"toptour": __version__, "problem_file": str(args.file),
-              "problem_key": pf.problem_key(), "problem_toml": Path(args.file).read_text(),
+              "problem_key": pf.problem_key(), "problem_toml": pf.text,
               "inner": inner, "search": res.to_dict(),
               "from_store": 0 if cache is None else cache.loaded}
     files = []

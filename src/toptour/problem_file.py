@@ -82,6 +82,8 @@ class ProblemFile:
         Where it came from (a path, or ``"<string>"``).
     data : dict
         The checked TOML content, as parsed.
+    text : str
+        The TOML text itself ("" when built from a dict), for result files.
     """
 
     problem: TraversalProblem
@@ -89,6 +91,7 @@ class ProblemFile:
     search: dict
     source: str
     data: dict = field(repr=False)
+    text: str = field(default="", repr=False)
 
     def problem_key(self) -> str:
         """A hash of everything that decides an order's inner result (for result stores)."""
@@ -218,7 +221,7 @@ def _points(spec: dict, robot, source: str):
         _fail(source, "[points]", str(exc))
 
 
-def parse_problem(doc: dict, source: str = "<string>") -> ProblemFile:
+def parse_problem(doc: dict, source: str = "<string>", text: str = "") -> ProblemFile:
     """Build a :class:`ProblemFile` from parsed TOML (a dict)."""
     _check_tables(doc, source)
     robot = _robot(doc["robot"], source)
@@ -243,7 +246,8 @@ def parse_problem(doc: dict, source: str = "<string>") -> ProblemFile:
     search_doc = doc.get("search", {})
     search = {"method": search_doc.get("method", "ga"), "seed": search_doc.get("seed", 0),
               "options": dict(search_doc.get("options", {}))}
-    return ProblemFile(problem=problem, inner=inner, search=search, source=source, data=doc)
+    return ProblemFile(problem=problem, inner=inner, search=search, source=source, data=doc,
+                       text=text)
 
 
 def load_problem(path) -> ProblemFile:
@@ -264,4 +268,4 @@ def loads_problem(text: str, source: str = "<string>") -> ProblemFile:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ProblemError(f"{source}: not valid TOML: {exc}") from None
-    return parse_problem(doc, source)
+    return parse_problem(doc, source, text=text)
