@@ -278,8 +278,10 @@ def paper_example(model: str = "textbook", elbow: int = +1, knot_speed=None,
     if isinstance(elbow, str):
         if elbow != "both":
             raise ProblemError(f"elbow: must be +1, -1 or 'both', got {elbow!r}")
-        Q = robot.inverse_kinematics(task, elbow=+1)
-        configurations = list(np.stack([Q, robot.inverse_kinematics(task, elbow=-1)], axis=1))
+        from .tour.configs import planar_configurations
+
+        configurations = planar_configurations(robot, task, elbows=(+1, -1))
+        Q = np.array([c[0] for c in configurations])  # the +1 branch
     else:
         Q = robot.inverse_kinematics(task, elbow=elbow)
     return TraversalProblem(robot=robot, points=Q, torque_limit=torque_limit,
