@@ -68,14 +68,11 @@ def evaluate_orders(problem, orders: Sequence, inner: dict, workers: int | None 
         return
     # each worker gets the problem once, through its initializer
     pool = local_pool(min(workers, len(orders)), _init_worker, (problem, inner))
-    futures = {}
     try:
         futures = {pool.submit(_work, order): i for i, order in enumerate(orders)}
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
-    finally:
-        for fut in futures:
-            fut.cancel()
+    finally:  # an interrupted batch drops what has not started
         pool.shutdown(wait=True, cancel_futures=True)
 
 
