@@ -32,7 +32,7 @@ import time
 import numpy as np
 
 import toptour
-from toptour.path import make_grid
+from toptour.topp.grid import make_grid
 
 try:
     import copp_py as copp
@@ -64,7 +64,7 @@ def copp_solver(kind: str):
             problem = copp.solver.topp2_ra.Problem(cons, idx_s_interval=(0, N),
                                                    a_boundary=(0.0, 0.0))
             a = copp.solver.topp2_ra.solve(problem, copp.solver.topp2_ra.Options())
-        return float(toptour.result.interval_times(grid.s, np.maximum(a, 0.0))[-1])
+        return float(toptour.topp.result.interval_times(grid.s, np.maximum(a, 0.0))[-1])
 
     return run
 

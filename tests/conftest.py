@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import toptour
-from toptour.robots.base import Robot, as_rows
+from toptour.model.robot import Robot, as_rows
 
 #: the paper example as a minimal problem file (points by preset, torque limit only)
 PAPER_TOML = """[robot]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import toptour
-from toptour.problem_file import load_problem
+from toptour.io.problem_file import load_problem
 
 PAPER = "examples/paper.toml"
 
@@ -149,10 +149,10 @@ def test_usage_error_is_exit_2():
 
 def test_dask_local_cluster_equals_local_run():
     distributed = pytest.importorskip("distributed")
-    from toptour.executor import evaluate_orders
+    from toptour.tour.batch import evaluate_orders
 
     pf = load_problem(PAPER)
-    inner = {"method": "convex", "n_grid": 50, "scheme": None}
+    inner = toptour.InnerSettings.create("convex", 50)
     rng = np.random.default_rng(5)
     orders = [rng.permutation(11).tolist() for _ in range(6)]
     local = dict(evaluate_orders(pf.problem, orders, inner, workers=1))

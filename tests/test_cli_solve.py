@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import toptour
-from toptour.problem_file import load_problem
+from toptour.io.problem_file import load_problem
 
 SMALL = """
 [robot]

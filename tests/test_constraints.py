@@ -9,7 +9,8 @@ def test_limit_forms():
                         tool_speed=1.5)
     np.testing.assert_array_equal(lim.torque[0], [-140, -140])
     np.testing.assert_array_equal(lim.torque[1], [140, 140])
-    np.testing.assert_array_equal(lim.velocity, [1.0, 2.0])
+    np.testing.assert_array_equal(lim.velocity[0], [-1.0, -2.0])
+    np.testing.assert_array_equal(lim.velocity[1], [1.0, 2.0])
     np.testing.assert_array_equal(lim.acceleration[0], [-1, -2])
     assert lim.tool_speed == 1.5
 
@@ -31,7 +32,7 @@ def test_bad_limits_name_the_field(kwargs, match):
 
 def test_rows_reproduce_torque_velocity_acceleration(paper):
     """Canonical rows evaluated at (a, b) equal the physical quantities of the motion."""
-    from toptour.timing import TimingProblem
+    from toptour.topp.timing import TimingProblem
 
     lim = Limits.create(2, torque=140, velocity=3.0, acceleration=50.0, tool_speed=2.5)
     timing = TimingProblem(paper.joint_path(range(11)), paper.robot, lim)

@@ -6,7 +6,7 @@ from conftest import KNOT_FEASIBLE_ORDER, DoubleIntegrator
 
 import toptour
 from toptour import TraversalProblem
-from toptour.topp.convex import solve_convex
+from toptour.topp.registry import solve_discretization
 
 
 def line_problem(a_max=2.0, length=3.0, family="torque", n_points=3):
@@ -36,8 +36,8 @@ def test_clarabel_direct_equals_cvxpy_definition(paper, paper_knots, orders):
     for prob, order in cases:
         for scheme in ("hull", "interpolation"):
             disc = prob.timing(order).discretize(200, scheme)
-            direct = solve_convex(disc, backend="clarabel")
-            readable = solve_convex(disc, backend="cvxpy")
+            direct = solve_discretization(disc, "clarabel")
+            readable = solve_discretization(disc, "cvxpy")
             assert direct.status == readable.status == "optimal"
             assert direct.duration == pytest.approx(readable.duration, rel=1e-6)
 
@@ -54,7 +54,7 @@ def test_convex_vs_toppra_interpolation(paper, orders):
     for order in orders:
         ours = paper.evaluate(order, method="convex", scheme="interpolation", n_grid=400)
         theirs = paper.evaluate(order, method="toppra", scheme="interpolation", n_grid=400)
-        assert ours.status == theirs.status == "optimal"
+        assert ours.status == "optimal" and theirs.status == "feasible"
         rel = theirs.duration / ours.duration - 1
         assert abs(rel) <= 0.006, (order, ours.duration, theirs.duration)
         assert rel >= -0.001, "toppra faster than the convex optimum by more than 0.1%"
@@ -195,7 +195,7 @@ def test_speed_limits_convex_vs_toppra(paper):
     for order in [rng.permutation(11) for _ in range(4)]:
         ours = prob.evaluate(order, scheme="interpolation", n_grid=400)
         theirs = prob.evaluate(order, method="toppra", n_grid=400)
-        assert ours.status == theirs.status == "optimal"
+        assert ours.status == "optimal" and theirs.status == "feasible"
         assert theirs.duration >= ours.duration * (1 - 1e-3)
         assert theirs.duration <= ours.duration * 1.006
         hull = prob.evaluate(order)

@@ -3,7 +3,7 @@ from conftest import PAPER_TOML
 
 import toptour
 from toptour import ProblemError
-from toptour.problem_file import load_problem, loads_problem
+from toptour.io.problem_file import load_problem, loads_problem
 
 BASE = PAPER_TOML
 

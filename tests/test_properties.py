@@ -84,7 +84,7 @@ def test_joint_that_does_not_move_on_a_segment():
     prob = TraversalProblem(ROBOT, pts, torque_limit=140.0, path="cubic")
     r = prob.evaluate(range(4), n_grid=60)
     t = prob.evaluate(range(4), n_grid=60, method="toppra")
-    assert r.status == t.status == "optimal"
+    assert r.status == "optimal" and t.status == "feasible"
     assert t.duration >= r.duration * (1 - 1e-3)
 
 
@@ -105,7 +105,7 @@ def test_near_singular_ik(r):
     for th in np.linspace(-3.0, 3.0, 7):
         p = r * np.array([np.cos(th), np.sin(th)])
         for elbow in (1, -1):
-            q = ROBOT.inverse_kinematics(p, elbow=elbow)
+            q = ROBOT.ik_branch(p, elbow=elbow)
             np.testing.assert_allclose(ROBOT.forward_kinematics(q), p, atol=1e-6)
 
 

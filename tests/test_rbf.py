@@ -6,7 +6,7 @@ from conftest import KNOT_FEASIBLE_ORDER, DoubleIntegrator
 from scipy.integrate import quad
 
 import toptour
-from toptour.topp import rbf
+from toptour.topp.solvers import rbf
 
 CONVEX_SCHEMES = ("hull", "endpoints", "interpolation", "collocation", "midpoint")
 
@@ -139,7 +139,7 @@ def test_result_interface(paper):
     order = [3, 1, 4, 0, 5, 9, 2, 6, 8, 7, 10]
     r = paper.evaluate(order, method="rbf", n_grid=80)
     assert r.success and r.method == "rbf" and r.scheme == "rbf-grid"
-    assert r.extra["order"] == order
+    assert r.order == order
     fine = r.discretization.grid
     assert fine.n_intervals == 80 * r.extra["refine"]
     traj = r.sample(0.002)

@@ -89,7 +89,7 @@ def test_fk_of_ik_is_identity(elbow):
     r = rng.uniform(0.25, 1.75, 50)
     th = rng.uniform(-np.pi, np.pi, 50)
     p = np.column_stack([r * np.cos(th), r * np.sin(th)])
-    q = robot.inverse_kinematics(p, elbow=elbow)
+    q = robot.ik_branch(p, elbow=elbow)
     np.testing.assert_allclose(robot.forward_kinematics(q), p, atol=1e-12)
     assert np.all(elbow * q[:, 1] >= 0)
     assert np.all((q[:, 0] > -np.pi) & (q[:, 0] <= np.pi))
@@ -98,9 +98,9 @@ def test_fk_of_ik_is_identity(elbow):
 def test_unreachable_point_names_index_and_distance():
     robot = PlanarTwoLink()
     with pytest.raises(ProblemError, match=r"points\[1\].*distance from the base is 2\.5"):
-        robot.inverse_kinematics([[1.0, 0.5], [2.5, 0.0]])
+        robot.ik_branch([[1.0, 0.5], [2.5, 0.0]])
     with pytest.raises(ProblemError, match=r"points\[0\].*0\.1"):
-        robot.inverse_kinematics([0.1, 0.0])
+        robot.ik_branch([0.1, 0.0])
 
 
 def test_jacobian_matches_finite_differences():
@@ -127,7 +127,7 @@ def test_path_dynamics_reproduce_inverse_dynamics(model):
 
 @pytest.mark.parametrize("model", ["textbook", "paper"])
 def test_closed_form_path_dynamics_equal_generic(model):
-    from toptour.robots.base import Robot
+    from toptour.model.robot import Robot
 
     robot = PlanarTwoLink(model=model)
     rng = np.random.default_rng(6)
@@ -143,4 +143,4 @@ def test_bad_robot_parameters():
     with pytest.raises(ProblemError, match="model"):
         PlanarTwoLink(model="feng")
     with pytest.raises(ProblemError, match="elbow"):
-        PlanarTwoLink().inverse_kinematics([1.0, 0.0], elbow=0)
+        PlanarTwoLink().ik_branch([1.0, 0.0], elbow=0)

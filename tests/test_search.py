@@ -15,7 +15,6 @@ from toptour import ProblemError, TraversalProblem
 from toptour.tour import (
     NodeSet,
     make_evaluator,
-    neighbours,
     reversal_symmetry,
     segment_symmetry,
 )
@@ -27,7 +26,8 @@ from toptour.tour.exact import (
     segment_coefficients,
     segment_times,
 )
-from toptour.tour.ga import mutants
+from toptour.tour.moves import neighbours
+from toptour.tour.searchers.ga import mutants
 
 N_SMALL = 60  # grid intervals for the small instances (divisible by 5 and 6 segments)
 
@@ -288,11 +288,16 @@ def test_velocity_odd_dynamics_are_detected():
 def test_no_feasible_order_is_reported(method):
     base = toptour.paper_example()
     prob = TraversalProblem(base.robot, base.points[:5], torque_limit=20.0)  # < gravity load
-    res = toptour.search(prob, method=method, n_grid=40, workers=1, pop_size=8, max_gen=3)
-    assert res.status == "infeasible" and not res.success
+    opts = dict(pop_size=8, max_gen=3) if method == "ga" else {}
+    res = toptour.search(prob, method=method, n_grid=40, workers=1, **opts)
+    # a proof of infeasibility only from the searchers that prove; "not found" otherwise
+    proves = method in ("exact", "exhaustive")
+    assert res.status == ("infeasible" if proves else "not_found") and not res.success
     assert res.duration == math.inf and res.result is None and res.order == []
-    if method in ("exact", "exhaustive"):
+    if proves:
         assert res.gap == 0.0 and "proven" in res.extra["message"]
+    else:
+        assert "not a proof" in res.extra["message"]
     if method != "exact":
         assert res.n_infeasible == res.n_distinct > 0
         assert sum(res.infeasible_reasons.values()) == res.n_infeasible
@@ -321,7 +326,7 @@ def test_configuration_api():
     a = both.evaluate(order, configs=[1] * 11, n_grid=100)
     b = down.evaluate(order, n_grid=100)
     assert a.duration == pytest.approx(b.duration, rel=1e-12)
-    assert a.extra["configs"] == [1] * 11
+    assert a.configs == [1] * 11
     c = both.evaluate(order, n_grid=100)
     assert c.duration == pytest.approx(toptour.paper_example().evaluate(order, n_grid=100)
                                        .duration, rel=1e-12)
@@ -380,7 +385,7 @@ def test_result_to_dict_and_counts(capsys):
     text = json.dumps(d)
     assert json.loads(text)["order"] == res.order
     assert d["n_evaluations"] == d["n_distinct"] + d["n_cache_hits"] == 24
-    assert res.result.duration == res.duration and res.result.extra["order"] == res.order
+    assert res.result.duration == res.duration and res.result.order == res.order
     assert {"generation", "evaluations", "best"} <= set(res.history[0])
     assert res.seed == 0 and res.method == "ga" and res.wall_time > 0
     assert capsys.readouterr().err == ""  # quiet when not on a terminal
@@ -392,7 +397,7 @@ def test_result_to_dict_and_counts(capsys):
 # -- surrogate and configuration helpers -------------------------------------------------------
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_open_path_tsp_is_optimal_on_small_matrices(seed):
-    from toptour.tour.surrogate import _improve, open_path_tsp, path_cost
+    from toptour.tour.searchers.surrogate import _improve, open_path_tsp, path_cost
 
     rng = np.random.default_rng(seed)
     pts = rng.random((7, 2))
@@ -408,7 +413,7 @@ def test_open_path_tsp_is_optimal_on_small_matrices(seed):
 
 
 def test_choose_configs_is_the_best_choice_along_an_order():
-    from toptour.tour.surrogate import choose_configs, cost_matrix, path_cost
+    from toptour.tour.searchers.surrogate import choose_configs, cost_matrix, path_cost
 
     base = toptour.paper_example(elbow="both")
     prob = TraversalProblem(base.robot, base.points[:5], torque_limit=140.0,
@@ -423,7 +428,7 @@ def test_choose_configs_is_the_best_choice_along_an_order():
 
 
 def test_shifted_and_planar_configurations():
-    from toptour.tour import planar_configurations, shifted_configurations
+    from toptour.model.ik import planar_configurations, shifted_configurations
 
     C = shifted_configurations([0.5, -1.0], [-2 * np.pi, -np.pi], [2 * np.pi, np.pi])
     np.testing.assert_allclose(C, [[0.5, -1.0], [0.5 - 2 * np.pi, -1.0]])

@@ -3,7 +3,7 @@ import sqlite3
 import pytest
 
 from toptour import ProblemError
-from toptour.store import ResultStore
+from toptour.io.store import ResultStore
 
 
 def summary(T, status="optimal"):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import toptour
-from toptour import PlanarTwoLink, ProblemError, Robot, SolverError, TraversalProblem
+from toptour import PlanarTwoLink, ProblemError, SolverError, TraversalProblem, UrdfRobot
 from toptour.examples import (
     SIX_AXIS_ORIENTATION,
     SIX_AXIS_REFERENCE,
@@ -22,7 +22,7 @@ from toptour.examples import (
     six_axis_task_points,
     six_axis_urdf_path,
 )
-from toptour.ik import inverse_kinematics, select_configurations, task_configurations
+from toptour.model.ik import inverse_kinematics, select_configurations, task_configurations
 
 pin = pytest.importorskip("pinocchio")
 
@@ -31,7 +31,7 @@ PLANAR_URDF = Path(__file__).parent / "data" / "planar_2r.urdf"
 
 @pytest.fixture(scope="module")
 def planar_urdf():
-    return Robot.from_urdf(PLANAR_URDF, tool_frame="tool")
+    return UrdfRobot.from_urdf(PLANAR_URDF, tool_frame="tool")
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,7 @@ def test_planar_urdf_kinematics_is_the_xz_plane(planar_urdf):
 
 
 def test_planar_urdf_same_traversal_time_as_textbook(paper):
-    robot = Robot.from_urdf(PLANAR_URDF.read_text(), tool_frame="tool")  # from the XML text
+    robot = UrdfRobot.from_urdf(PLANAR_URDF.read_text(), tool_frame="tool")  # from the XML text
     # torque 140 N·m comes from the URDF; the paper has no joint speed limit
     prob = TraversalProblem(robot, paper.points, velocity_limit=np.inf)
     np.testing.assert_array_equal(prob.limits.torque[1], [140.0, 140.0])
@@ -85,7 +85,7 @@ def test_planar_position_ik_finds_both_elbows(planar_urdf):
     ref = PlanarTwoLink()
     for p in toptour.paper_task_points()[:4]:
         sols = inverse_kinematics(planar_urdf, [p[0], 0.0, p[1]], rng=np.random.default_rng(2))
-        expected = np.array([ref.inverse_kinematics(p, elbow=e) for e in (1, -1)])
+        expected = np.array([ref.ik_branch(p, elbow=e) for e in (1, -1)])
         assert sols.shape == (2, 2)
         for e in expected:
             assert np.min(np.abs(sols - e).max(axis=1)) < 1e-8
@@ -96,7 +96,7 @@ def test_continuous_joint_matches_revolute(planar_urdf):
     text = PLANAR_URDF.read_text()
     i = text.index('<joint name="joint2" type="revolute">')
     text = text[:i] + text[i:].replace('type="revolute"', 'type="continuous"', 1)
-    robot = Robot.from_urdf(text, tool_frame="tool")
+    robot = UrdfRobot.from_urdf(text, tool_frame="tool")
     assert robot.model.nq == 3 and robot.continuous.tolist() == [False, True]
     assert robot.position_lower[1] == -np.inf and robot.position_upper[1] == np.inf
     q, qd, qdd = random_states(np.random.default_rng(3), 40, 2)
@@ -156,7 +156,8 @@ def test_limits_read_from_urdf_and_overridable(arm):
     np.testing.assert_array_equal(arm.position_upper, [float(x.get("upper")) for x in lims])
     prob = TraversalProblem(arm, six_axis_example(robot=arm).points)
     np.testing.assert_array_equal(prob.limits.torque[1], arm.effort_limit)
-    np.testing.assert_array_equal(prob.limits.velocity, arm.velocity_limit)
+    np.testing.assert_array_equal(prob.limits.velocity[1], arm.velocity_limit)
+    np.testing.assert_array_equal(prob.limits.velocity[0], -arm.velocity_limit)
     over = TraversalProblem(arm, prob.points, torque_limit=50.0, velocity_limit=np.inf)
     np.testing.assert_array_equal(over.limits.torque[1], np.full(6, 50.0))
     assert "velocity" not in over.timing(range(10)).discretize(20).families
@@ -184,14 +185,14 @@ def test_pickle_round_trip(arm):
 # -- errors ----------------------------------------------------------------------------------
 def test_missing_tool_frame_names_it_and_the_links():
     with pytest.raises(ProblemError, match=r"tool_frame.*'flange'.*'link2'"):
-        Robot.from_urdf(PLANAR_URDF, tool_frame="flange")
+        UrdfRobot.from_urdf(PLANAR_URDF, tool_frame="flange")
 
 
 def test_missing_file_and_bad_xml():
     with pytest.raises(ProblemError, match="no such file"):
-        Robot.from_urdf("/nonexistent/arm.urdf")
+        UrdfRobot.from_urdf("/nonexistent/arm.urdf")
     with pytest.raises(ProblemError, match="could not parse"):
-        Robot.from_urdf("<robot name='x'><link name='a'/><joint name='j' type='revolute'>"
+        UrdfRobot.from_urdf("<robot name='x'><link name='a'/><joint name='j' type='revolute'>"
                         "</joint></robot>")
 
 
@@ -205,7 +206,7 @@ def test_unreachable_point_is_named(arm):
 def test_missing_pinocchio_gives_a_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "pinocchio", None)  # makes `import pinocchio` fail
     with pytest.raises(SolverError, match=r"toptour\[urdf\]"):
-        Robot.from_urdf(PLANAR_URDF)
+        UrdfRobot.from_urdf(PLANAR_URDF)
 
 
 def test_import_toptour_without_pinocchio():
@@ -217,7 +218,7 @@ def test_import_toptour_without_pinocchio():
 
 
 def test_default_tool_frame_is_the_last_link():
-    assert Robot.from_urdf(PLANAR_URDF).tool_frame == "tool"
+    assert UrdfRobot.from_urdf(PLANAR_URDF).tool_frame == "tool"
 
 
 # -- IK on the six-axis arm ------------------------------------------------------------------
@@ -271,7 +272,7 @@ def test_six_axis_convex_agrees_with_toppra(six_axis):
     for order in orders:
         ours = six_axis.evaluate(order, method="convex", n_grid=200, scheme="interpolation")
         ref = six_axis.evaluate(order, method="toppra", n_grid=200, scheme="interpolation")
-        assert ours.status == "optimal" and ref.status == "optimal"
+        assert ours.status == "optimal" and ref.status == "feasible"
         # the convex optimum of the same discretized problem can only be faster
         assert ours.duration <= ref.duration * (1 + 1e-6)
         assert ours.duration == pytest.approx(ref.duration, rel=6e-3)
@@ -289,7 +290,7 @@ def test_six_axis_default_scheme_respects_the_limits(six_axis):
 
 
 def test_wrap_into_limits_keeps_the_angle_and_picks_the_nearest(arm):
-    from toptour.ik import wrap_into_limits
+    from toptour.model.ik import wrap_into_limits
 
     rng = np.random.default_rng(11)
     q = rng.uniform(-9.0, 9.0, (200, 6))

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from toptour.validation import run
+from .suite import run
 
 
 def main(argv=None) -> int:

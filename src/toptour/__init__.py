@@ -2,36 +2,69 @@
 
 Pick the visiting order of a set of task points and the time-optimal motion through them,
 without a full stop at each point (Zhang, Li & Guo, IFAC). The inner problem for one order --
-a cubic Hermite path through the joint-space points, then time-optimal path parameterization --
-is solved as a second-order cone program (Clarabel), and cross-checked against toppra.
+a joint path through the points, then time-optimal path parameterization -- is solved as a
+second-order cone program, certified in the original units and cross-checked against toppra;
+the outer problem is a search over orders.
+
+Layout (imports point down this list only): ``model`` (robots, IK, paths) -> ``constraints``
+(limits as objects) -> ``topp`` (timing problem, discretization, solver registry, results) ->
+``tour`` (traversal problem, evaluator, searchers) -> ``io`` (problem files, store, figures)
+-> ``cli``.
 """
 
-from . import plot  # matplotlib is imported only when a figure is drawn
-from .constraints import Limits
+from . import topp  # noqa: F401 - registers the inner solvers
+from .constraints import (
+    AccelerationLimit,
+    Constraint,
+    Limits,
+    PositionLimit,
+    ToolSpeedLimit,
+    TorqueLimit,
+    VelocityLimit,
+)
 from .errors import NoSolutionError, ProblemError, SolverError, ToptourError
-from .examples import six_axis_example
-from .ik import inverse_kinematics, select_configurations, task_configurations
-from .path import CubicSplinePath, Grid, HermitePath, make_grid, make_path
-from .problem import TraversalProblem, check_order, paper_example, paper_task_points
-from .result import Parameterization, SolverStats, Trajectory
-from .robots import PlanarTwoLink, Robot, UrdfRobot
-from .timing import SCHEMES, Discretization, TimingProblem
-from .topp import solve
-from .topp.rbf import solve_rbf
-from .tour import SearchResult, reversal_symmetry, search
+from .examples import paper_example, paper_task_points, six_axis_example
+from .io import plot
+from .model import (
+    CubicSplinePath,
+    HermitePath,
+    PiecewiseCubicPath,
+    PlanarTwoLink,
+    Robot,
+    UrdfRobot,
+    inverse_kinematics,
+    make_path,
+    planar_configurations,
+    select_configurations,
+    shifted_configurations,
+    task_configurations,
+)
+from .topp import (
+    SCHEMES,
+    Certificate,
+    Discretization,
+    Grid,
+    InnerSettings,
+    Parameterization,
+    SolverStats,
+    Status,
+    TimingProblem,
+    Trajectory,
+    make_grid,
+    solve,
+)
+from .tour import SearchResult, TraversalProblem, check_order, reversal_symmetry, search
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
-    "CubicSplinePath", "Discretization", "Grid", "HermitePath", "Limits", "NoSolutionError",
-    "Parameterization", "PlanarTwoLink", "ProblemError", "Robot", "SCHEMES", "SolverError",
-    "SolverStats", "TimingProblem", "Trajectory", "TraversalProblem", "ToptourError",
-    "check_order", "make_grid", "make_path", "paper_example", "paper_task_points", "solve",
-    "solve_rbf", "plot",
-    "__version__",
-    # any robot (URDF, IK, the six-axis example)
-    "UrdfRobot", "inverse_kinematics", "select_configurations", "six_axis_example",
-    "task_configurations",
-    # tour search
-    "SearchResult", "reversal_symmetry", "search",
+    "AccelerationLimit", "Certificate", "Constraint", "CubicSplinePath", "Discretization",
+    "Grid", "HermitePath", "InnerSettings", "Limits", "NoSolutionError", "Parameterization",
+    "PiecewiseCubicPath", "PlanarTwoLink", "PositionLimit", "ProblemError", "Robot", "SCHEMES",
+    "SearchResult", "SolverError", "SolverStats", "Status", "TimingProblem", "ToolSpeedLimit",
+    "ToptourError", "TorqueLimit", "Trajectory", "TraversalProblem", "UrdfRobot",
+    "VelocityLimit", "__version__", "check_order", "inverse_kinematics", "make_grid",
+    "make_path", "paper_example", "paper_task_points", "planar_configurations", "plot",
+    "reversal_symmetry", "search", "select_configurations", "shifted_configurations",
+    "six_axis_example", "solve", "task_configurations",
 ]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from .errors import ProblemError
@@ -13,16 +15,42 @@ def _short(value) -> str:
     return text if len(text) <= 120 else text[:117] + "..."
 
 
+def _numeric_leaves(name: str, value, depth: int = 0) -> None:
+    """Refuse strings, bools and other non-numbers anywhere in a (nested) sequence."""
+    if depth > 8:
+        raise ProblemError(f"{name}: nested more than 8 levels deep")
+    if isinstance(value, (str, bytes)):
+        raise ProblemError(f"{name}: expected numbers, got the string {value!r}")
+    if isinstance(value, (bool, np.bool_)):
+        raise ProblemError(f"{name}: expected numbers, got the boolean {value!r}")
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "iuf":
+            raise ProblemError(f"{name}: expected a numeric array, got dtype {value.dtype}")
+        return
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _numeric_leaves(f"{name}[{i}]", v, depth + 1)
+        return
+    if not isinstance(value, numbers.Real):
+        raise ProblemError(f"{name}: expected numbers, got {type(value).__name__} "
+                           f"{_short(value)}")
+
+
 def as_float_array(name: str, value, ndim: int | None = None, shape=None,
                    allow_inf: bool = False) -> np.ndarray:
-    """Convert ``value`` to a float array, checking dimensions, shape and finiteness.
+    """Convert ``value`` to a float array, checking types, dimensions, shape and finiteness.
 
-    ``shape`` may contain ``None`` for a free dimension.
+    Strings, booleans and ragged nesting are refused (numpy would silently convert a string
+    such as ``'140'`` or make an object array of a ragged list). ``shape`` may contain ``None``
+    for a free dimension.
     """
+    _numeric_leaves(name, value)
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ProblemError(f"{name}: expected numbers, got {_short(value)} ({exc})") from None
+        detail = "ragged nesting (rows of different lengths)" if "inhomogeneous" in str(
+            exc) else str(exc)
+        raise ProblemError(f"{name}: expected numbers, got {_short(value)} ({detail})") from None
     if ndim is not None and arr.ndim != ndim:
         raise ProblemError(f"{name}: expected a {ndim}-d array, got shape {arr.shape}")
     if shape is not None:
@@ -41,11 +69,11 @@ def as_float_array(name: str, value, ndim: int | None = None, shape=None,
 
 def as_positive_float(name: str, value, allow_zero: bool = False,
                       allow_inf: bool = False) -> float:
-    """A scalar that is > 0 (or >= 0 with ``allow_zero``); NaN is always rejected."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ProblemError(f"{name}: expected a number, got {_short(value)}") from None
+    """A scalar that is > 0 (or >= 0 with ``allow_zero``); NaN, strings and bools refused."""
+    if isinstance(value, (str, bytes, bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ProblemError(f"{name}: expected a number, got {type(value).__name__} "
+                           f"{_short(value)}")
+    x = float(value)
     if np.isnan(x) or (np.isinf(x) and not allow_inf):
         raise ProblemError(f"{name}: must be finite, got {x}")
     if x < 0 or (x == 0 and not allow_zero):
@@ -53,7 +81,27 @@ def as_positive_float(name: str, value, allow_zero: bool = False,
     return x
 
 
+def as_int(name: str, value, minimum: int | None = None, maximum: int | None = None) -> int:
+    """An integer (not a bool, not a float) within ``[minimum, maximum]``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ProblemError(f"{name}: expected an integer, got {type(value).__name__} "
+                           f"{value!r}")
+    v = int(value)
+    if minimum is not None and v < minimum:
+        raise ProblemError(f"{name}: must be >= {minimum}, got {v}")
+    if maximum is not None and v > maximum:
+        raise ProblemError(f"{name}: must be <= {maximum}, got {v}")
+    return v
+
+
+def as_optional_limit(name: str, value, *, allow_zero: bool = False) -> float | None:
+    """``None`` or a number > 0 (>= 0 with ``allow_zero``); for budgets such as time limits."""
+    if value is None:
+        return None
+    return as_positive_float(name, value, allow_zero=allow_zero, allow_inf=True)
+
+
 def as_choice(name: str, value, choices) -> str:
-    if value not in choices:
+    if not isinstance(value, str) or value not in choices:
         raise ProblemError(f"{name}: unknown value {value!r}; choose one of {sorted(choices)}")
     return value

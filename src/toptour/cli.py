@@ -37,7 +37,7 @@ def _progress(total: int, desc: str, quiet: bool):
 def read_orders(path, n_points: int) -> list[list[int]]:
     """Orders from a CSV (one order a line, comma-separated 0-based indices) or JSON file
     (a list of lists); each checked as a permutation of ``0 .. n_points - 1``."""
-    from .problem import check_order
+    from .tour.problem import check_order
 
     path = Path(path)
     try:
@@ -96,9 +96,9 @@ def write_rows(path, rows: list[dict]) -> None:
 
 # -- commands ---------------------------------------------------------------------------------
 def cmd_evaluate(args) -> int:
-    from .executor import evaluate_orders
-    from .problem_file import load_problem
-    from .store import ResultStore, order_key
+    from .io.problem_file import load_problem
+    from .io.store import ResultStore, order_key
+    from .tour.batch import evaluate_orders
 
     pf = load_problem(args.file)
     inner = dict(pf.inner)
@@ -106,6 +106,7 @@ def cmd_evaluate(args) -> int:
         if getattr(args, key) is not None:
             inner[key] = getattr(args, key)
     pf = dataclasses.replace(pf, inner=inner)
+    settings = pf.inner_settings()
     orders = read_orders(args.orders, pf.problem.n_points)
     key = pf.problem_key()
     store = ResultStore(args.store) if args.store else None
@@ -116,7 +117,7 @@ def cmd_evaluate(args) -> int:
         todo = [o for o in dict.fromkeys(map(tuple, orders)) if order_key(o) not in done]
         bar = _progress(len(todo), "evaluate", args.quiet)
         try:
-            for i, summary in evaluate_orders(pf.problem, todo, inner, workers=args.workers,
+            for i, summary in evaluate_orders(pf.problem, todo, settings, workers=args.workers,
                                               scheduler=args.scheduler):
                 done[order_key(todo[i])] = summary
                 if store is not None:
@@ -138,7 +139,7 @@ def cmd_evaluate(args) -> int:
         print(json.dumps(plain(rows)))
     else:
         best = min(rows, key=lambda r: r["duration"] if r["duration"] is not None else math.inf)
-        n_ok = sum(r["status"] in ("optimal", "inaccurate") for r in rows)
+        n_ok = sum(r["status"] in ("optimal", "feasible") for r in rows)
         print(f"{len(rows)} orders, {n_ok} feasible, {len(rows) - n_ok} not; "
               f"{len(rows) - len(todo)} from the store")
         if best["duration"] is not None and math.isfinite(best["duration"]):
@@ -174,33 +175,36 @@ def _out_dir(path) -> Path:
 
 def cmd_solve(args) -> int:
     from . import __version__
-    from .plot import save_paper_figures
-    from .problem_file import load_problem
-    from .store import ResultStore, StoreCache
+    from .io.plot import save_paper_figures
+    from .io.problem_file import load_problem
+    from .io.store import ResultStore, StoreCache
     from .tour import search
+    from .tour.searchers import get as get_searcher
+    from .tour.searchers.base import BUDGET_OPTIONS
 
     pf = load_problem(args.file)
     inner = dict(pf.inner)
     if args.n_grid is not None:
         inner["n_grid"] = args.n_grid
+    pf = dataclasses.replace(pf, inner=inner)
     method = args.method or pf.search["method"]
     seed = pf.search["seed"] if args.seed is None else args.seed
     options = dict(pf.search["options"])
+    if method != pf.search["method"]:  # the file's options are its method's; keep the budget
+        options = {k: v for k, v in options.items() if k in BUDGET_OPTIONS}
+    try:
+        get_searcher(method).make_options(options)
+    except ProblemError as exc:
+        raise ProblemError(f"{pf.source}: [search.options] {exc}") from None
     out = _out_dir(args.out or Path("out") / Path(args.file).stem)
     store = ResultStore(args.store) if args.store else None
     cache = None
     if store is not None:
-        key = (f"{pf.problem_key()}:search:{inner['method']}:{inner['n_grid']}:"
-               f"{inner['scheme']}")
-        cache = StoreCache(store, key)
+        cache = StoreCache(store, f"{pf.problem_key()}:search")
     try:
-        try:
-            res = search(pf.problem, method=method, seed=seed, n_grid=inner["n_grid"],
-                         scheme=inner["scheme"], inner=inner["method"], workers=args.workers,
-                         progress=False if args.quiet else None, cache=cache, **options)
-        except TypeError as exc:  # an option search() does not take
-            bad = str(exc).split("'")[1] if "'" in str(exc) else str(exc)
-            raise ProblemError(f"{pf.source}: [search.options] {bad}: unknown option") from None
+        res = search(pf.problem, method=method, seed=seed, n_grid=inner["n_grid"],
+                     scheme=inner["scheme"], inner=inner["method"], workers=args.workers,
+                     progress=False if args.quiet else None, cache=cache, options=options)
     finally:
         if store is not None:
             store.close()
@@ -251,8 +255,8 @@ def cmd_solve(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from .plot import save_paper_figures
-    from .problem_file import loads_problem
+    from .io.plot import save_paper_figures
+    from .io.problem_file import loads_problem
 
     path = Path(args.result)
     try:
@@ -278,8 +282,22 @@ def cmd_plot(args) -> int:
     return EXIT_OK
 
 
+def _validation_suite():
+    """The validation suite of the toptour checkout this command runs in (``validation/``)."""
+    import importlib
+
+    for root in (Path.cwd(), *Path.cwd().parents):
+        if (root / "validation" / "suite.py").is_file() and (root / "src" / "toptour").is_dir():
+            if str(root) not in sys.path:
+                sys.path.insert(0, str(root))
+            return importlib.import_module("validation.suite")
+    raise ProblemError("validate: the validation suite lives in a toptour checkout "
+                       "(validation/suite.py); run this command inside the checkout, or "
+                       "'python -m validation' from its root")
+
+
 def cmd_validate(args) -> int:
-    from .validation import run
+    run = _validation_suite().run
 
     report = run(quick=args.quick, out_dir=_out_dir(args.out), seed=args.seed,
                  log=(lambda *a, **k: None) if args.quiet else

@@ -1,8 +1,8 @@
-"""Ready-made problems beyond the paper's: the six-axis drilling example.
+"""Ready-made problems: the paper's section 4 example and a six-axis drilling example.
 
-The data (robot file, task points, tool orientation, reference posture, limits) live here, in
-one place, so that scripts (``examples/six_axis.py``), tests, benchmarks and problem files all
-build the same problem. Needs pinocchio (extra ``[urdf]``).
+The data (robots, task points, tool orientation, reference posture, limits) live here, in one
+place, so that scripts, tests, benchmarks and problem files all build the same problems. The
+six-axis example needs pinocchio (extra ``[urdf]``).
 """
 
 from __future__ import annotations
@@ -11,9 +11,12 @@ from importlib import resources
 
 import numpy as np
 
-from .ik import select_configurations, task_configurations
-from .problem import TraversalProblem
-from .robots.base import Robot
+from .errors import ProblemError
+from .model.ik import planar_configurations, select_configurations, task_configurations
+from .model.planar import PlanarTwoLink
+from .model.robot import Robot
+from .model.urdf import UrdfRobot
+from .tour.problem import TraversalProblem
 
 #: tool frame of the six-axis arm: the drill tip, 0.12 m out of the flange
 SIX_AXIS_TOOL_FRAME = "drill_tip"
@@ -29,6 +32,51 @@ SIX_AXIS_REFERENCE = np.array([0.0, -1.5, 2.0, -2.1, -np.pi / 2, -np.pi / 2])
 SIX_AXIS_TOOL_SPEED = 1.0
 
 
+#: the path parameters of the paper's 11 task points (section 4): s = 0.18:0.08:0.98
+PAPER_S = 0.18 + 0.08 * np.arange(11)
+
+
+def paper_task_points() -> np.ndarray:
+    """The paper's 11 Cartesian task points (m), shape (11, 2); index 0 is s = 0.18.
+
+    ``x = sin(5 pi s) cos(pi s)``, ``y = 1.5 sin(5 pi s) sin(pi s)``.
+    """
+    s = PAPER_S
+    return np.column_stack([np.sin(5 * np.pi * s) * np.cos(np.pi * s),
+                            1.5 * np.sin(5 * np.pi * s) * np.sin(np.pi * s)])
+
+
+def paper_example(model: str = "textbook", elbow: int = +1, knot_speed=None,
+                  torque_limit: float = 140.0, path: str = "hermite") -> TraversalProblem:
+    """Section 4's example: the paper's two-link arm, 11 points, torque limits +-140 N·m.
+
+    Parameters
+    ----------
+    model : {"textbook", "paper"}
+        Dynamics variant of :class:`~toptour.robots.PlanarTwoLink`.
+    elbow : {+1, -1, "both"}
+        IK branch for every point (the paper does not say which it used). ``"both"``: the
+        points are the +1 branch and ``configurations`` lists both branches ``[+1, -1]`` of
+        every point, for a search that picks one per point.
+    knot_speed : float, optional
+        ``2.0`` gives the paper's 2 m/s tool speed at the interior points; None leaves it
+        free. No joint velocity limit (the paper gives none); rest to rest at the ends.
+    """
+    robot = PlanarTwoLink(model=model)
+    task = paper_task_points()
+    configurations = None
+    if isinstance(elbow, str):
+        if elbow != "both":
+            raise ProblemError(f"elbow: must be +1, -1 or 'both', got {elbow!r}")
+        configurations = planar_configurations(robot, task, elbows=(+1, -1))
+        Q = np.array([c[0] for c in configurations])  # the +1 branch
+    else:
+        Q = robot.ik_branch(task, elbow=elbow)
+    return TraversalProblem(robot=robot, points=Q, torque_limit=torque_limit,
+                            knot_speed=knot_speed, boundary_speed=(0.0, 0.0), path=path,
+                            task_points=task, configurations=configurations)
+
+
 def six_axis_urdf_path():
     """Path of the bundled UR5-like URDF (``toptour/data/ur5_like.urdf``)."""
     return resources.files("toptour") / "data" / "ur5_like.urdf"
@@ -36,7 +84,7 @@ def six_axis_urdf_path():
 
 def six_axis_robot(**options) -> Robot:
     """The UR5-like six-axis arm with the drill tip as tool frame (see the URDF's comments)."""
-    return Robot.from_urdf(six_axis_urdf_path(), SIX_AXIS_TOOL_FRAME, **options)
+    return UrdfRobot.from_urdf(six_axis_urdf_path(), SIX_AXIS_TOOL_FRAME, **options)
 
 
 def six_axis_task_points() -> np.ndarray:

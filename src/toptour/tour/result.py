@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from .._util import plain
 
 #: what ``SearchResult.status`` can be
-SEARCH_STATUSES = ("optimal", "feasible", "infeasible")
+SEARCH_STATUSES = ("optimal", "feasible", "infeasible", "not_found")
 
 
 @dataclass(frozen=True, eq=False)
@@ -25,13 +25,16 @@ class SearchResult:
         Traversal time T (s) of ``order``; ``inf`` if no feasible order was found.
     result : Parameterization or None
         The inner solution of the best order (re-solved in the calling process).
-    status : {"optimal", "feasible", "infeasible"}
+    status : {"optimal", "feasible", "infeasible", "not_found"}
         ``"optimal"``: proven optimal for the discretized problem (grid, scheme), within the
         inner solver's tolerance; ``"feasible"``: the best order found, not proven;
-        ``"infeasible"``: no feasible order was found (``gap == 0`` when this is proven).
+        ``"infeasible"``: proven that no order is feasible; ``"not_found"``: no feasible order
+        was found (a heuristic, or a budget that ran out: not a proof).
     gap : float or None
         Relative optimality gap ``(T - lower bound) / T`` when the searcher has a lower bound
         (0 when proven), None otherwise.
+    lower_bound : float or None
+        A lower bound on the optimal T (s) for these points, when the searcher has one.
     history : list of dict
         Progress of the search, each with ``"generation"`` or ``"stage"``, ``"evaluations"``
         (requests so far) and ``"best"`` (best T so far, s).
@@ -69,6 +72,7 @@ class SearchResult:
     method: str
     seed: int | None
     configs: list | None = None
+    lower_bound: float | None = None
     extra: dict = field(default_factory=dict)
 
     @property
@@ -84,6 +88,7 @@ class SearchResult:
             "duration": float(self.duration),
             "status": self.status,
             "gap": self.gap,
+            "lower_bound": self.lower_bound,
             "result": None if self.result is None else self.result.summary(),
             "history": self.history,
             "n_evaluations": self.n_evaluations,

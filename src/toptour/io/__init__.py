@@ -1,0 +1,1 @@
+"""Files: TOML problem files, the SQLite result store, figures (Fig. 3-7)."""

@@ -1,0 +1,418 @@
+"""Any serial robot described by a URDF file, through pinocchio (optional extra ``[urdf]``).
+
+:class:`UrdfRobot` reads a URDF with pinocchio (PyPI package ``pin``) and gives toptour's
+:class:`~toptour.robots.Robot` interface:
+
+* inverse dynamics by pinocchio's RNEA, batched over the rows in C++ (``rneaInParallel``, one
+  thread by default) when pinocchio has it, else a loop of ``pinocchio.rnea``;
+* :meth:`UrdfRobot.path_dynamics` with the same three RNEA passes as the base class, each
+  batched over the grid (measured the fastest way to get ``m, c, g``; see the method);
+* forward kinematics, the tool pose and the tool Jacobian (linear and angular) computed in
+  numpy, vectorized over rows, from pinocchio's kinematic tree (joint placements and joint
+  axes), so that no Python loop runs per grid point; tests check them against pinocchio's
+  ``framesForwardKinematics`` and ``computeFrameJacobian``;
+* joint position, velocity and effort limits from the URDF as the defaults of a
+  :class:`~toptour.TraversalProblem` (overridable here or in the problem).
+
+Joints: revolute, continuous and prismatic (1-DoF joints with a fixed axis, pinocchio's
+``JointModelR*``, ``JointModelRUB*``, ``JointModelP*`` and their unaligned forms); fixed joints
+become frames. The joint coordinate of a continuous joint is its angle (rad), even though
+pinocchio stores it as (cos, sin). Friction, damping and motor (rotor) inertia are not modelled.
+
+Units: SI throughout (rad, rad/s, rad/s^2, m, N·m, kg).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .._validate import as_float_array
+from ..errors import ProblemError, SolverError
+from .robot import Robot, as_rows
+
+#: URDF limit values at or above this are read as "no limit" (pinocchio's "unset" values)
+_NO_LIMIT = 1e300
+
+
+def _pinocchio():
+    """Import pinocchio, or explain how to get it."""
+    try:
+        import pinocchio
+    except ImportError as exc:
+        raise SolverError(
+            "Robot.from_urdf needs pinocchio, which is not installed: install the [urdf] extra, "
+            "pip install 'toptour[urdf]' (PyPI package 'pin') "
+            f"({exc})") from None
+    return pinocchio
+
+
+def read_urdf(source) -> str:
+    """URDF text from a path or from the XML itself.
+
+    Parameters
+    ----------
+    source : str or os.PathLike
+        A path to a ``.urdf`` file, or a string holding the XML (recognised by ``<robot``).
+    """
+    if isinstance(source, str) and "<robot" in source:
+        return source
+    if not isinstance(source, (str, Path)) and not hasattr(source, "__fspath__"):
+        raise ProblemError(
+            f"urdf: expected a file path or URDF XML text, got {type(source).__name__}")
+    path = Path(source)
+    if not path.is_file():
+        raise ProblemError(f"urdf: no such file {str(path)!r}")
+    return path.read_text()
+
+
+def _rodrigues(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotations by ``angle`` (K,) about the unit ``axis`` (3,): shape (K, 3, 3)."""
+    ux = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]],
+                   [-axis[1], axis[0], 0.0]])
+    s = np.sin(angle)[:, None, None]
+    c = np.cos(angle)[:, None, None]
+    return np.eye(3) + s * ux + (1.0 - c) * (ux @ ux)
+
+
+class UrdfRobot(Robot):
+    """A robot read from a URDF by pinocchio; see the module docstring.
+
+    Parameters
+    ----------
+    urdf : str
+        The URDF XML text (use :meth:`Robot.from_urdf` to read a file).
+    tool_frame : str, optional
+        Name of the frame (a link, or a joint) whose origin is the tool point. Default: the
+        last link of the URDF.
+    gravity : array (3,), optional
+        Gravity in the base frame (m/s^2). Default: pinocchio's ``(0, 0, -9.81)``.
+    position_lower, position_upper, velocity_limit, effort_limit : array (n,), optional
+        Override the URDF's joint limits (rad or m, rad/s or m/s, N·m or N). A URDF value of
+        zero, or no value, is read as "no limit" (``inf``); continuous joints have no
+        position limits.
+    n_threads : int
+        Threads for pinocchio's batched RNEA (1: the search already runs orders in parallel).
+
+    Attributes
+    ----------
+    model, data :
+        The pinocchio model and data (rebuilt, not pickled).
+    n_dof : int
+        Number of joints (pinocchio's ``nv``).
+    joint_names : tuple of str
+    tool_frame : str
+    revolute : bool array (n,)
+        Which joints are revolute or continuous (their angles may be shifted by 2 pi).
+    continuous : bool array (n,)
+        Which joints are continuous (unbounded revolute).
+    position_lower, position_upper, velocity_limit, effort_limit : arrays (n,)
+        ``inf`` where there is no limit.
+    """
+
+    def __init__(self, urdf: str, tool_frame: str | None = None, *, gravity=None,
+                 position_lower=None, position_upper=None, velocity_limit=None,
+                 effort_limit=None, n_threads: int = 1):
+        pin = _pinocchio()
+        self._init_args = dict(urdf=urdf, tool_frame=tool_frame, gravity=gravity,
+                               position_lower=position_lower, position_upper=position_upper,
+                               velocity_limit=velocity_limit, effort_limit=effort_limit,
+                               n_threads=n_threads)
+        self.urdf = urdf
+        try:
+            model = pin.buildModelFromXML(urdf)
+        except Exception as exc:  # noqa: BLE001 - pinocchio raises plain exceptions
+            raise ProblemError(f"urdf: pinocchio could not parse it: {exc}") from None
+        if gravity is not None:
+            gv = as_float_array("gravity", gravity, shape=(3,))
+            model.gravity = pin.Motion(gv, np.zeros(3))
+        self.model = model
+        self.data = model.createData()
+        self.n_dof = int(model.nv)
+        if self.n_dof < 1:
+            raise ProblemError("urdf: the robot has no moving joints")
+        self.joint_names = tuple(model.names[1:])
+        self.n_threads = int(n_threads)
+        if self.n_threads < 1:
+            raise ProblemError(f"n_threads: must be >= 1, got {n_threads}")
+        self._read_joints(pin)
+        self._set_tool_frame(pin, tool_frame)
+        self._set_limits(position_lower, position_upper, velocity_limit, effort_limit)
+        self._pool = None
+        if hasattr(pin, "rneaInParallel") and hasattr(pin, "ModelPool"):
+            self._pool = pin.ModelPool(model, self.n_threads)
+
+    # -- construction -----------------------------------------------------------------------
+    @classmethod
+    def from_urdf(cls, source, tool_frame: str | None = None, **options) -> UrdfRobot:
+        """Read ``source`` (a path or the XML text); see the class parameters."""
+        return cls(read_urdf(source), tool_frame, **options)
+
+    def _read_joints(self, pin):
+        """Per joint: type, axis in its own frame, placement in its parent; 1-DoF joints only."""
+        model = self.model
+        n = self.n_dof
+        self.revolute = np.zeros(n, dtype=bool)
+        self.continuous = np.zeros(n, dtype=bool)
+        self._axis = np.zeros((model.njoints, 3))
+        self._kind = [""] * model.njoints  # "R" revolute/continuous, "P" prismatic
+        self._idx_q = np.zeros(model.njoints, dtype=int)
+        self._idx_v = np.zeros(model.njoints, dtype=int)
+        for j in range(1, model.njoints):
+            joint = model.joints[j]
+            name = model.names[j]
+            if joint.nv != 1 or joint.nq not in (1, 2):
+                raise ProblemError(
+                    f"urdf: joint {name!r} is a {joint.shortname()} with {joint.nv} degrees of "
+                    "freedom; only revolute, continuous and prismatic joints are supported")
+            jdata = joint.createData()
+            q0 = np.array([0.0]) if joint.nq == 1 else np.array([1.0, 0.0])
+            joint.calc(jdata, q0)
+            S = np.asarray(jdata.S, dtype=float).ravel()  # (linear, angular)
+            lin, ang = S[:3], S[3:]
+            if np.linalg.norm(lin) < 1e-12 and abs(np.linalg.norm(ang) - 1) < 1e-9:
+                self._kind[j], self._axis[j] = "R", ang
+            elif np.linalg.norm(ang) < 1e-12 and abs(np.linalg.norm(lin) - 1) < 1e-9:
+                self._kind[j], self._axis[j] = "P", lin
+            else:
+                raise ProblemError(
+                    f"urdf: joint {name!r} ({joint.shortname()}) is neither revolute nor "
+                    "prismatic")
+            self._idx_q[j], self._idx_v[j] = joint.idx_q, joint.idx_v
+            if self._kind[j] == "R":
+                self.revolute[joint.idx_v] = True
+                self.continuous[joint.idx_v] = joint.nq == 2
+        self._placement_R = np.array([np.asarray(model.jointPlacements[j].rotation)
+                                      for j in range(model.njoints)])
+        self._placement_p = np.array([np.asarray(model.jointPlacements[j].translation)
+                                      for j in range(model.njoints)])
+
+    def _set_tool_frame(self, pin, tool_frame):
+        model = self.model
+        if tool_frame is None:
+            bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+            tool_frame = bodies[-1]
+        if not isinstance(tool_frame, str) or not model.existFrame(tool_frame):
+            links = sorted({f.name for f in model.frames if f.type == pin.FrameType.BODY})
+            raise ProblemError(
+                f"tool_frame: the URDF has no frame {tool_frame!r}; its links are {links}")
+        self.tool_frame = tool_frame
+        self.tool_frame_id = int(model.getFrameId(tool_frame))
+        frame = model.frames[self.tool_frame_id]
+        parent = int(frame.parentJoint)
+        self._tool_R = np.asarray(frame.placement.rotation, dtype=float).copy()
+        self._tool_p = np.asarray(frame.placement.translation, dtype=float).copy()
+        #: joints from the base to the tool frame's parent joint (pinocchio joint ids)
+        self._chain = [int(j) for j in model.supports[parent] if j > 0]
+
+    def _set_limits(self, lower, upper, velocity, effort):
+        model = self.model
+        n = self.n_dof
+
+        def clean(values):
+            v = np.asarray(values, dtype=float).copy()
+            v[~np.isfinite(v) | (np.abs(v) >= _NO_LIMIT)] = np.inf
+            return v
+
+        lo = np.full(n, -np.inf)
+        hi = np.full(n, np.inf)
+        mlo = np.asarray(model.lowerPositionLimit, dtype=float)
+        mhi = np.asarray(model.upperPositionLimit, dtype=float)
+        for j in range(1, model.njoints):
+            iq, iv = self._idx_q[j], self._idx_v[j]
+            if model.joints[j].nq == 1 and mlo[iq] < mhi[iq]:
+                lo[iv] = -clean([-mlo[iq]])[0]
+                hi[iv] = clean([mhi[iq]])[0]
+        vel = clean(model.velocityLimit)
+        eff = clean(model.effortLimit)
+        vel[vel <= 0] = np.inf
+        eff[eff <= 0] = np.inf
+        overrides = {"position_lower": (lower, lo), "position_upper": (upper, hi),
+                     "velocity_limit": (velocity, vel), "effort_limit": (effort, eff)}
+        for name, (given, default) in overrides.items():
+            value = default
+            if given is not None:
+                arr = as_float_array(name, given, allow_inf=True)
+                value = np.broadcast_to(arr, (n,)).astype(float) if arr.ndim == 0 else arr
+                if value.shape != (n,):
+                    raise ProblemError(
+                        f"{name}: expected a scalar or shape ({n},), got shape {arr.shape}")
+            setattr(self, name, value)
+        bad = np.flatnonzero(self.position_lower >= self.position_upper)
+        if bad.size:
+            j = int(bad[0])
+            raise ProblemError(
+                f"position_lower[{j}] = {self.position_lower[j]} must be below "
+                f"position_upper[{j}] = {self.position_upper[j]}")
+        for name in ("velocity_limit", "effort_limit"):
+            v = getattr(self, name)
+            bad = np.flatnonzero(v <= 0)
+            if bad.size:
+                raise ProblemError(f"{name}[{bad[0]}]: must be > 0, got {v[bad[0]]}")
+
+    # -- pickling (the search evaluates orders in a process pool) -----------------------------
+    def __getstate__(self):
+        return dict(self._init_args)
+
+    def __setstate__(self, state):
+        self.__init__(**state)
+
+    def describe(self) -> dict:
+        """The URDF's content (hashed), the tool frame, gravity and every limit override."""
+        import hashlib
+
+        args = dict(self._init_args)
+        urdf = args.pop("urdf")
+        args.pop("n_threads", None)
+        plain = {k: (None if v is None else np.asarray(v, float).tolist())
+                 for k, v in args.items() if k != "tool_frame"}
+        return {"type": "urdf", "urdf_sha256": hashlib.sha256(urdf.encode()).hexdigest(),
+                "tool_frame": self.tool_frame, **plain}
+
+    def __repr__(self):
+        return (f"UrdfRobot({self.model.name!r}, n_dof={self.n_dof}, "
+                f"tool_frame={self.tool_frame!r})")
+
+    # -- configuration conversion -----------------------------------------------------------
+    def to_pinocchio(self, q) -> np.ndarray:
+        """Joint coordinates (K, n) as pinocchio configurations, shape (nq, K) (cos, sin for
+        continuous joints)."""
+        q = np.asarray(q, dtype=float)
+        if self.model.nq == self.n_dof:
+            return np.ascontiguousarray(q.T)
+        out = np.empty((self.model.nq, q.shape[0]))
+        for j in range(1, self.model.njoints):
+            iq, iv = self._idx_q[j], self._idx_v[j]
+            if self.model.joints[j].nq == 2:
+                out[iq] = np.cos(q[:, iv])
+                out[iq + 1] = np.sin(q[:, iv])
+            else:
+                out[iq] = q[:, iv]
+        return out
+
+    # -- dynamics ---------------------------------------------------------------------------
+    def _rnea(self, q, qd, qdd) -> np.ndarray:
+        """RNEA on rows (K, n) -> (K, n) N·m."""
+        pin = _pinocchio()
+        qp = self.to_pinocchio(q)
+        if self._pool is not None and q.shape[0] > 1:
+            tau = pin.rneaInParallel(self.n_threads, self._pool, qp,
+                                     np.ascontiguousarray(qd.T), np.ascontiguousarray(qdd.T))
+            return np.asarray(tau).T
+        model, data = self.model, self.data
+        qpt = np.ascontiguousarray(qp.T)
+        return np.array([pin.rnea(model, data, qpt[k], qd[k], qdd[k])
+                         for k in range(q.shape[0])]).reshape(q.shape)
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """Joint torques ``M(q) qdd + C(q, qd) qd + G(q)`` (N·m), shape ``(K, n)``.
+
+        Parameters
+        ----------
+        q, qd, qdd : array, shape (K, n) or (n,)
+            Joint positions (rad or m), velocities and accelerations.
+        """
+        q, single = as_rows(q, self.n_dof)
+        qd, _ = as_rows(qd, self.n_dof, "qd")
+        qdd, _ = as_rows(qdd, self.n_dof, "qdd")
+        tau = self._rnea(q, qd, qdd)
+        return tau[0] if single else tau
+
+    def path_dynamics(self, q, dq, ddq):
+        """``m, c, g`` of ``tau = m b + c a + g`` along a path, each (K, n) in N·m.
+
+        Three batched RNEA passes, ``g = ID(q, 0, 0)``, ``m = ID(q, 0, q') - g``,
+        ``c = ID(q, q', q'') - g`` (as the base class). Measured on the six-axis example
+        (K = 3000 points, one core, ``benchmarks/inner.py --robot six-axis``): 6.7 ms
+        (2.2 µs per point for all three), against 14 ms for a Python loop of
+        ``computeGeneralizedGravity`` + ``crba`` (``m = M q'``) + ``rnea`` per point and
+        18 ms for a loop of three ``rnea`` calls per point.
+        """
+        q, _ = as_rows(q, self.n_dof)
+        dq, _ = as_rows(dq, self.n_dof, "dq")
+        ddq, _ = as_rows(ddq, self.n_dof, "ddq")
+        zero = np.zeros_like(q)
+        g = self._rnea(q, zero, zero)
+        m = self._rnea(q, zero, dq) - g
+        c = self._rnea(q, dq, ddq) - g
+        return m, c, g
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """Joint-space inertia ``M(q)`` (kg·m^2), shape ``(K, n, n)``, by pinocchio's CRBA."""
+        pin = _pinocchio()
+        q, single = as_rows(q, self.n_dof)
+        qpt = np.ascontiguousarray(self.to_pinocchio(q).T)
+        out = np.empty((q.shape[0], self.n_dof, self.n_dof))
+        for k in range(q.shape[0]):
+            M = np.array(pin.crba(self.model, self.data, qpt[k]))
+            out[k] = np.triu(M) + np.triu(M, 1).T
+        return out[0] if single else out
+
+    # -- kinematics (numpy, vectorized over rows) ---------------------------------------------
+    def _chain_poses(self, q):
+        """World rotation (K, 3, 3) and origin (K, 3) of every chain joint after its motion."""
+        K = q.shape[0]
+        poses = {}
+        parent_of = self.model.parents
+        for j in self._chain:
+            parent = int(parent_of[j])
+            if parent > 0:
+                R, p = poses[parent]
+            else:
+                R, p = np.broadcast_to(np.eye(3), (K, 3, 3)), np.zeros((K, 3))
+            # placement of joint j in its parent, then the joint's own motion
+            p = p + R @ self._placement_p[j]
+            R = R @ self._placement_R[j]
+            x = q[:, self._idx_v[j]]
+            if self._kind[j] == "R":
+                R = R @ _rodrigues(self._axis[j], x)
+            else:
+                p = p + (R @ self._axis[j]) * x[:, None]
+            poses[j] = (R, p)
+        return poses
+
+    def tool_pose(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """Tool frame orientation (K, 3, 3) and position (K, 3) (m) in the base frame."""
+        q, single = as_rows(q, self.n_dof)
+        R, p = self._tool_from(self._chain_poses(q), q.shape[0])
+        return (R[0], p[0]) if single else (R, p)
+
+    def _tool_from(self, poses, K):
+        if self._chain:
+            R, p = poses[self._chain[-1]]
+        else:
+            R, p = np.broadcast_to(np.eye(3), (K, 3, 3)), np.zeros((K, 3))
+        return R @ self._tool_R, p + R @ self._tool_p
+
+    def forward_kinematics(self, q) -> np.ndarray:
+        """Tool position (m), shape ``(K, 3)``, in the base frame."""
+        return self.tool_pose(q)[1]
+
+    def tool_jacobian(self, q) -> np.ndarray:
+        """Tool Jacobian in the base frame at the tool point, shape ``(K, 6, n)``.
+
+        Rows 0-2: linear velocity of the tool point (m/s per joint speed); rows 3-5: angular
+        velocity (rad/s per joint speed), both in base-frame axes (pinocchio's
+        ``LOCAL_WORLD_ALIGNED``). Joints off the base-to-tool chain have zero columns.
+        """
+        q, single = as_rows(q, self.n_dof)
+        K = q.shape[0]
+        poses = self._chain_poses(q)
+        _, p_tool = self._tool_from(poses, K)
+        J = np.zeros((K, 6, self.n_dof))
+        for j in self._chain:
+            R, p = poses[j]
+            w = R @ self._axis[j]  # joint axis in the base frame, (K, 3)
+            col = self._idx_v[j]
+            if self._kind[j] == "R":
+                J[:, :3, col] = np.cross(w, p_tool - p)
+                J[:, 3:, col] = w
+            else:
+                J[:, :3, col] = w
+        return J[0] if single else J
+
+    def jacobian(self, q) -> np.ndarray:
+        """Linear Jacobian of the tool point (m/rad), shape ``(K, 3, n)``."""
+        J = self.tool_jacobian(q)
+        return J[..., :3, :]

@@ -1,0 +1,175 @@
+"""The a-posteriori certificate: every profile checked in the original units before it is trusted.
+
+A solver works on scaled, normalised rows (:mod:`toptour.topp.scaling`); its tolerances are
+relative to that scaling, and a poor scale (limits of very different sizes) can leave a limit
+broken several times over while the solver reports success. So every profile is checked here,
+in N·m, rad/s, m/s:
+
+- at the scheme's own evaluation points (where the discretized problem puts its rows), every
+  limit's use must be at most ``1 + grid_tol``;
+- for the schemes that promise the limits between grid points too (``"hull"``), on a dense
+  resampling of every interval (``n_dense`` points, ends included, the same resampling as
+  :meth:`~toptour.topp.result.Parameterization.limit_ratios`), at most ``1 + dense_tol``.
+
+What fails the dense check can be mended: the rows at a dense point are linear in
+``(a_k, a_{k+1})`` like every other row of that interval, so :func:`dense_rows` returns them,
+the solver adds them and solves again (:func:`toptour.topp.registry.solve`); what fails at the
+grid is re-solved with the scale of the binding limit, and otherwise reported "inaccurate"
+with the worst violation in the message.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..constraints.base import FIRST_ORDER
+from .discretization import DENSE_SCHEMES, layout, pairs
+
+#: allowed limit use at the scheme's own points (solver tolerance, relative to the limit)
+GRID_TOL = 1e-6
+#: allowed limit use on the dense resampling of the schemes that promise it
+DENSE_TOL = 5e-3
+#: resampling points per interval (ends included), as ``limit_ratios()``
+N_DENSE = 16
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """What the check found, in the original units.
+
+    Attributes
+    ----------
+    ok : bool
+        Every checked limit use within its tolerance.
+    worst_grid : float
+        Largest limit use at the scheme's own evaluation points (1 = at the limit).
+    worst_dense : float or None
+        Largest limit use on the dense resampling (None where the scheme does not promise it).
+    worst_name : str
+        The row of the largest violation (or use), e.g. ``"torque[0]"``.
+    worst_s : float
+        Its path parameter.
+    grid_tol, dense_tol : float
+    n_dense : int
+    refinements : int
+        Rounds of dense rows added before this check.
+    """
+
+    ok: bool
+    worst_grid: float
+    worst_dense: float | None
+    worst_name: str
+    worst_s: float
+    grid_tol: float = GRID_TOL
+    dense_tol: float = DENSE_TOL
+    n_dense: int = N_DENSE
+    refinements: int = 0
+
+    @property
+    def worst_ratio(self) -> float:
+        return max(self.worst_grid, self.worst_dense or 0.0)
+
+    @property
+    def grid_ok(self) -> bool:
+        return self.worst_grid <= 1 + self.grid_tol
+
+    def describe(self) -> str:
+        where = "dense resampling" if (self.worst_dense or 0) > self.worst_grid else "grid"
+        return (f"{self.worst_name} at s = {self.worst_s:.6g} uses {self.worst_ratio:.6g} of "
+                f"its limit ({where})")
+
+
+def dense_samples(grid, a, b, n_dense: int = N_DENSE):
+    """Points resampling every interval: (interval k, u, s, segment, a, b), each (N * n,)."""
+    N = grid.n_intervals
+    u = np.linspace(0.0, 1.0, max(int(n_dense), 2))
+    k = np.repeat(np.arange(N), u.size)
+    uu = np.tile(u, N)
+    s = (grid.s[:-1, None] + grid.ds[:, None] * u[None, :]).ravel()
+    s = np.minimum(s, grid.s[k + 1])
+    a_d = np.maximum(a[k] + (a[k + 1] - a[k]) * uu, 0.0)
+    return k, uu, s, grid.segment[k], a_d, b[k]
+
+
+def _scheme_points(disc):
+    """The scheme's own evaluation points: (interval, alpha, s, segment)."""
+    interval, alpha, s_eval, seg_eval = layout(disc.grid, disc.scheme)
+    if disc.scheme == "hull":
+        N = disc.n_intervals
+        interval = np.concatenate([interval, np.arange(N)])
+        alpha = np.concatenate([alpha, np.full(N, 0.5)])
+        s_eval = np.concatenate([s_eval, 0.5 * (disc.grid.s[:-1] + disc.grid.s[1:])])
+        seg_eval = np.concatenate([seg_eval, disc.grid.segment])
+    return interval, alpha, s_eval, seg_eval
+
+
+def _worst(ratios, names, s):
+    if ratios.size == 0:
+        return 0.0, "", 0.0
+    e, j = np.unravel_index(int(np.argmax(ratios)), ratios.shape)
+    return float(ratios[e, j]), names[j], float(s[e])
+
+
+def check(disc, a, b, *, points=None, n_dense: int = N_DENSE, dense: bool | None = None,
+          grid_tol: float = GRID_TOL, dense_tol: float = DENSE_TOL,
+          refinements: int = 0) -> Certificate:
+    """Check a profile (``a`` (N+1,) in 1/s^2, ``b`` (N,)) against every limit of ``disc``.
+
+    ``points`` restricts the grid check to some of the scheme's evaluation points (a bool mask
+    over them; the RBF method uses its solve grid's points). ``dense`` defaults to whether the
+    scheme promises the limits between grid points.
+    """
+    timing = disc.timing
+    interval, alpha, s_eval, seg_eval = _scheme_points(disc)
+    if points is not None:
+        interval, alpha, s_eval, seg_eval = (x[points] for x in (interval, alpha, s_eval,
+                                                                 seg_eval))
+    a_e = alpha * a[interval] + (1 - alpha) * a[interval + 1]
+    rows = timing.rows_at(s_eval, seg_eval)
+    r_grid = rows.ratios(a_e, b[interval])
+    worst_grid, name, s_w = _worst(r_grid, rows.names, s_eval)
+    worst_dense = None
+    if dense if dense is not None else disc.scheme in DENSE_SCHEMES:
+        k, _, s, seg, a_d, b_d = dense_samples(disc.grid, a, b, n_dense)
+        rows_d = timing.rows_at(s, seg)
+        worst_dense, name_d, s_d = _worst(rows_d.ratios(a_d, b_d), rows_d.names, s)
+        if worst_dense > worst_grid:
+            name, s_w = name_d, s_d
+    ok = worst_grid <= 1 + grid_tol and (worst_dense is None or worst_dense <= 1 + dense_tol)
+    return Certificate(ok=bool(ok), worst_grid=worst_grid, worst_dense=worst_dense,
+                       worst_name=name, worst_s=s_w, grid_tol=grid_tol, dense_tol=dense_tol,
+                       n_dense=int(n_dense), refinements=refinements)
+
+
+def dense_rows(disc, a, b, n_dense: int = N_DENSE, threshold: float = 1e-4):
+    """The rows at the dense points where some limit's use exceeds ``1 + threshold``.
+
+    Returns ``(rows, bounds)`` for :meth:`Discretization.with_rows` and
+    :meth:`Discretization.with_bounds` (second- and first-order limits), or None if no
+    dense point is over.
+    """
+    k, u, s, seg, a_d, b_d = dense_samples(disc.grid, a, b, n_dense)
+    rows = disc.timing.rows_at(s, seg)
+    over = (rows.ratios(a_d, b_d) > 1 + threshold).any(axis=1)
+    if not over.any():
+        return None
+    rows = rows.take(over)
+    k, u = k[over], u[over]
+    inv2ds = 0.5 / disc.grid.ds[k]
+    first = rows.orders == FIRST_ORDER
+    second = rows.columns(~first)
+    P, Q = pairs(second, 1 - u, inv2ds)
+    new_rows = (k, P, Q, second.lo, second.hi)
+    new_bounds = None
+    if first.any():
+        fo = rows.columns(first)
+        Pb, Qb = pairs(fo, 1 - u, inv2ds)  # B = 0: P = (1 - u) A, Q = u A
+        rep = lambda x: x.T.ravel()  # noqa: E731 - one row per (column, point)
+        new_bounds = (np.tile(k, fo.n_rows), rep(Pb), rep(Qb), rep(fo.hi))
+    return new_rows, new_bounds
+
+
+__all__ = ["Certificate", "DENSE_TOL", "GRID_TOL", "N_DENSE", "check", "dense_rows",
+           "dense_samples"]

@@ -1,0 +1,87 @@
+"""Grids of the path parameter: ``0 = s_0 < ... < s_N = 1``, containing every knot."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
+
+import numpy as np
+
+from .._validate import as_int
+from ..errors import ProblemError
+
+#: the largest grid toptour builds (each interval costs a few kB in the cone program)
+MAX_INTERVALS = 200_000
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """A discretization ``0 = s_0 < ... < s_N = 1`` that contains every knot.
+
+    Attributes
+    ----------
+    s : array, shape (N + 1,)
+        Grid points.
+    segment : int array, shape (N,)
+        Path segment that interval ``[s_k, s_{k+1}]`` lies on.
+    knot_index : int array, shape (n_c,)
+        Grid index of each knot (``s[knot_index[i]] == knots[i]``).
+    """
+
+    s: np.ndarray
+    segment: np.ndarray
+    knot_index: np.ndarray
+
+    @property
+    def n_intervals(self) -> int:
+        return self.s.size - 1
+
+    @cached_property
+    def ds(self) -> np.ndarray:
+        """Interval lengths, shape (N,)."""
+        ds = np.diff(self.s)
+        ds.flags.writeable = False
+        return ds
+
+
+def make_grid(knots, n_grid: int) -> Grid:
+    """A grid of ``n_grid`` intervals containing every knot (cached; arrays are read-only).
+
+    Intervals are shared among segments in proportion to their length in s (equal for the
+    paper's uniform knots; 200 intervals over 10 segments give 20 each) and are uniform within
+    a segment.
+    """
+    knots = np.asarray(knots, dtype=float)
+    n_grid = as_int("n_grid", n_grid, minimum=1)
+    if n_grid > MAX_INTERVALS:
+        raise ProblemError(f"n_grid: {n_grid} intervals is more than toptour builds "
+                           f"({MAX_INTERVALS}; about {n_grid * 4e-6:.1f} GB for the cone "
+                           f"program); use fewer intervals")
+    return _make_grid(knots.tobytes(), n_grid)
+
+
+@lru_cache(maxsize=64)
+def _make_grid(knot_bytes: bytes, n_grid: int) -> Grid:
+    knots = np.frombuffer(knot_bytes, dtype=float)
+    n_seg = knots.size - 1
+    if n_grid < n_seg:
+        raise ProblemError(
+            f"n_grid: {n_grid} intervals are too few for {n_seg} path segments "
+            f"(need n_grid >= {n_seg})")
+    n_grid = int(n_grid)
+    share = np.diff(knots) * n_grid
+    counts = np.maximum(np.floor(share).astype(int), 1)
+    while counts.sum() < n_grid:  # hand out the remainder by largest shortfall
+        counts[np.argmax(share - counts)] += 1
+    while counts.sum() > n_grid:
+        j = np.argmax(np.where(counts > 1, counts - share, -np.inf))
+        counts[j] -= 1
+    pieces = [np.linspace(knots[i], knots[i + 1], counts[i] + 1)[:-1] for i in range(n_seg)]
+    s = np.concatenate(pieces + [knots[-1:]])
+    segment = np.repeat(np.arange(n_seg), counts)
+    knot_index = np.concatenate([[0], np.cumsum(counts)])
+    s[knot_index] = knots  # exact knots, no rounding drift
+    for arr in (s, segment, knot_index):
+        arr.flags.writeable = False
+    return Grid(s=s, segment=segment, knot_index=knot_index)
+

@@ -1,0 +1,110 @@
+"""Scaling of the inner program: one typical sdot^2, and rows normalised to unit size.
+
+The program is solved in ``a / sigma`` with ``sigma`` a typical ``sdot^2``: at every
+evaluation point, the largest ``a`` each limit row allows with ``|b| ~ a`` (first-order rows:
+exactly ``hi / A``), the smallest over all limit families at that point (the binding one), and
+the median of that over the points. Taking the minimum over the families at each point, not
+the median over all rows, keeps a tight limit of one family (a joint speed of 1e-3 rad/s beside
+a torque of 140 N·m) from being swamped by the many rows of another. Each row is then divided by
+its largest coefficient, so that an interior-point method converges whether ``sdot^2`` is 1e-6
+or 1e6. The certificate (:mod:`toptour.topp.certify`) checks every answer in the original
+units regardless.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def typical_a(rows) -> float:
+    """A typical sdot^2 (1/s^2) the rows allow: see the module docstring.
+
+    Parameters
+    ----------
+    rows : RowSet
+        Canonical rows ``lo <= A a + B b <= hi`` at E evaluation points.
+    """
+    if rows.n_rows == 0:
+        return 1.0
+    margin = np.minimum(rows.hi, -rows.lo)  # distance of a = b = 0 from the bounds
+    den = np.abs(rows.A) + np.abs(rows.B)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        est = np.where((margin > 0) & (den > 0), margin / den, np.inf)
+    per_point = est.min(axis=1)
+    per_point = per_point[np.isfinite(per_point) & (per_point > 0)]
+    if per_point.size == 0:
+        return 1.0
+    sigma = float(np.median(per_point))
+    return sigma if np.isfinite(sigma) and sigma > 0 else 1.0
+
+
+@dataclass(frozen=True)
+class ScaledRows:
+    """Finite, normalized one-sided rows ``p a~_k + q a~_{k+1} <= rhs`` (a~ = a / sigma).
+
+    Attributes
+    ----------
+    k : int array (L,)
+        Interval of each row.
+    p, q, rhs : arrays (L,)
+    sigma : float
+        The scale of a (1/s^2).
+    weight : array (L,)
+        What each row was divided by (its largest coefficient): a multiplier ``y`` of a scaled
+        row is ``y / weight`` in the units of the original row ``P a_k + Q a_{k+1} <= hi``
+        with ``a`` in 1/s^2 (times ``1 / sigma`` for the variable change).
+    source : int array (L,)
+        Where each row comes from: ``e * R + j`` for limit row e, column j (upper side),
+        ``-(e * R + j) - 1`` for its lower side, ``E * R + i`` for bound row i.
+    """
+
+    k: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+    rhs: np.ndarray
+    sigma: float
+    weight: np.ndarray
+    source: np.ndarray
+
+
+def row_weight(P, Q, bound):
+    """Each row side's divisor: the largest of |P|, |Q| and |bound| (in units where a~ ~ 1),
+    so a row whose coefficients are tiny against its bound (a joint that barely moves)
+    becomes a harmless row, not one with an enormous right-hand side."""
+    with np.errstate(invalid="ignore"):
+        w = np.maximum(np.maximum(np.abs(P), np.abs(Q)),
+                       np.where(np.isfinite(bound), np.abs(bound), 0.0))
+    return np.where(w > 0, w, 1.0)
+
+
+def scaled_rows(disc, sigma: float | None = None) -> ScaledRows:
+    """The rows with finite bounds, scaled by sigma and normalized, as ``... <= rhs``."""
+    sigma = disc.scale if sigma is None else float(sigma)
+    P = disc.P * sigma
+    Q = disc.Q * sigma
+    E, R = P.shape
+    k = np.broadcast_to(disc.interval[:, None], (E, R))
+    src = np.arange(E * R).reshape(E, R)
+    fin_hi = np.isfinite(disc.hi[0]) if R else np.zeros(0, bool)
+    fin_lo = np.isfinite(disc.lo[0]) if R else np.zeros(0, bool)
+    w_hi, w_lo = row_weight(P, Q, disc.hi), row_weight(P, Q, disc.lo)
+    parts = {"k": [k[:, fin_hi].ravel(), k[:, fin_lo].ravel()],
+             "p": [(P / w_hi)[:, fin_hi].ravel(), (-P / w_lo)[:, fin_lo].ravel()],
+             "q": [(Q / w_hi)[:, fin_hi].ravel(), (-Q / w_lo)[:, fin_lo].ravel()],
+             "r": [(disc.hi / w_hi)[:, fin_hi].ravel(), (-disc.lo / w_lo)[:, fin_lo].ravel()],
+             "w": [w_hi[:, fin_hi].ravel(), w_lo[:, fin_lo].ravel()],
+             "s": [src[:, fin_hi].ravel(), -src[:, fin_lo].ravel() - 1]}
+    if disc.bound_hi.size:  # merged speed bounds, scaled and normalized the same way
+        bp, bq, bh = disc.bound_P * sigma, disc.bound_Q * sigma, disc.bound_hi
+        wb = row_weight(bp, bq, bh)
+        parts["k"].append(disc.bound_interval)
+        parts["p"].append(bp / wb)
+        parts["q"].append(bq / wb)
+        parts["r"].append(bh / wb)
+        parts["w"].append(wb)
+        parts["s"].append(E * R + np.arange(bh.size))
+    cat = {key: np.concatenate(v) for key, v in parts.items()}
+    return ScaledRows(k=cat["k"], p=cat["p"], q=cat["q"], rhs=cat["r"], sigma=sigma,
+                      weight=cat["w"], source=cat["s"])

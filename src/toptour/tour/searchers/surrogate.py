@@ -1,0 +1,215 @@
+"""Cheap pairwise surrogates of the traversal time, solved as an open-path TSP.
+
+Costs between nodes (points, or (point, configuration) pairs):
+
+``"joint"``
+    Euclidean joint-space distance (rad).
+``"tool"``
+    Cartesian distance of the tool positions (m).
+``"segment"``
+    A per-leg lower bound on time (s): the least time of the segment between the two nodes
+    over every choice of the neighbours that fix its tangents, from the segment programs of
+    :mod:`toptour.tour.exact` (free knot speeds rest to rest, the prescribed ones
+    otherwise). Costs one segment solve per 4-tuple of nodes.
+
+The open path minimizing the summed cost is found by LKH through ``elkai`` (a dummy node at
+distance 0 from all closes the path into a tour; LKH takes integer weights, so the costs are
+scaled to integers up to 10^6). With several configurations per point the order is found on
+the least cost over configurations and the configurations by dynamic programming along the
+order, alternately, until neither changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..._validate import as_choice
+from ...errors import ProblemError
+from ..moves import moves
+from .base import BudgetOptions, Outcome, Searcher, register
+
+COSTS = ("joint", "tool", "segment")
+#: finite costs are scaled to integers up to this for LKH
+_SCALE = 10**6
+
+
+def cost_matrix(evaluator, kind: str = "joint", progress=None) -> tuple[np.ndarray, dict]:
+    """Pairwise surrogate costs between nodes, shape (M, M); inf between nodes of one point."""
+    nodes = evaluator.nodes
+    problem = evaluator.problem
+    info: dict = {"surrogate": kind}
+    if kind == "joint":
+        D = np.linalg.norm(nodes.q[:, None, :] - nodes.q[None, :, :], axis=2)
+    elif kind == "tool":
+        p = problem.robot.forward_kinematics(nodes.q)
+        D = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
+    elif kind == "segment":
+        from ..exact import build_tables, check_exact
+
+        check_exact(problem, evaluator.inner, np.inf, nodes.n_nodes)
+        tables = build_tables(evaluator, free_knots=problem.knot_speed is None,
+                              progress=progress)
+        D = np.minimum(tables.first.min(axis=2), tables.last.min(axis=0))
+        for m in tables.mid:
+            D = np.minimum(D, m.min(axis=(0, 3)))
+        info["segment_solves"] = tables.n_solves
+    else:
+        raise ProblemError(f"surrogate: unknown value {kind!r}; choose one of {list(COSTS)}")
+    D = np.array(D, dtype=float)
+    same = nodes.point[:, None] == nodes.point[None, :]
+    D[same] = np.inf
+    return D, info
+
+
+def path_cost(D: np.ndarray, seq) -> float:
+    seq = list(seq)
+    return float(sum(D[a, b] for a, b in zip(seq[:-1], seq[1:], strict=True)))
+
+
+def _to_int(D: np.ndarray) -> np.ndarray:
+    fin = np.isfinite(D)
+    top = D[fin].max() if fin.any() else 1.0
+    scale = _SCALE / top if top > 0 else 1.0
+    W = np.where(fin, np.rint(D * scale), 0).astype(np.int64)
+    big = int(W.max()) * (D.shape[0] + 1) + 1
+    W[~fin] = big
+    return W
+
+
+def open_path_tsp(D: np.ndarray, runs: int = 10, solver: str = "auto") -> list[int]:
+    """Order of 0..m-1 (an open path, free ends) with least ``sum D[o_i, o_{i+1}]``.
+
+    ``solver="elkai"`` (LKH), ``"own"`` (nearest neighbour from every start, then 2-opt and
+    or-opt on the matrix) or ``"auto"`` (elkai when installed). Both are deterministic.
+    """
+    m = D.shape[0]
+    if m <= 3:
+        import itertools
+
+        best = min(itertools.permutations(range(m)), key=lambda s: path_cost(D, s))
+        return list(best)
+    if solver in ("auto", "elkai"):
+        try:
+            import elkai
+        except ImportError:
+            if solver == "elkai":
+                raise
+            solver = "own"
+        else:
+            W = np.zeros((m + 1, m + 1), dtype=np.int64)
+            W[:m, :m] = _to_int(D)
+            np.fill_diagonal(W, 0)
+            tour = elkai.DistanceMatrix(W.tolist()).solve_tsp(runs=runs)[:-1]
+            i = tour.index(m)
+            seq = tour[i + 1:] + tour[:i]
+            return [int(v) for v in seq]
+    if solver != "own":
+        raise ProblemError(f"solver: unknown value {solver!r}; choose 'auto', 'elkai', 'own'")
+    return _own_tsp(D)
+
+
+def _own_tsp(D: np.ndarray) -> list[int]:
+    m = D.shape[0]
+    best, best_c = None, np.inf
+    for start in range(m):
+        seq, left = [start], set(range(m)) - {start}
+        while left:
+            a = seq[-1]
+            b = min(left, key=lambda j: (D[a, j], j))
+            seq.append(b)
+            left.remove(b)
+        seq = _improve(D, seq)
+        c = path_cost(D, seq)
+        if c < best_c - 1e-12:
+            best, best_c = seq, c
+    return best
+
+
+def _improve(D: np.ndarray, seq: list[int]) -> list[int]:
+    """2-opt (segment reversal) and or-opt (blocks of 1-3) on an open path, to a local optimum."""
+    cur, cur_c = tuple(seq), path_cost(D, seq)
+    improved = True
+    while improved:
+        improved = False
+        for c in moves(cur, swaps=False):
+            cc = path_cost(D, c)
+            if cc < cur_c - 1e-12 * max(1.0, abs(cur_c)):
+                cur, cur_c, improved = c, cc, True
+                break
+    return list(cur)
+
+
+def choose_configs(D: np.ndarray, nodes, order) -> tuple[int, ...]:
+    """Best node of each point along a fixed point order (dynamic programming on ``D``)."""
+    layers = [list(range(nodes.offset[p], nodes.offset[p + 1])) for p in order]
+    cost = np.zeros(len(layers[0]))
+    back = []
+    for prev, cur in zip(layers[:-1], layers[1:], strict=True):
+        tot = cost[:, None] + D[np.ix_(prev, cur)]
+        back.append(np.argmin(tot, axis=0))
+        cost = tot.min(axis=0)
+    j = int(np.argmin(cost))
+    picks = [j]
+    for b in reversed(back):
+        j = int(b[j])
+        picks.append(j)
+    picks.reverse()
+    return tuple(int(layers[i][k]) for i, k in enumerate(picks))
+
+
+def surrogate_tour(evaluator, kind: str = "joint", progress=None, runs: int = 10,
+                   solver: str = "auto") -> tuple[tuple[int, ...], dict]:
+    """A tour (node sequence) minimizing the surrogate, and details (costs, solver)."""
+    D, info = cost_matrix(evaluator, kind, progress)
+    nodes = evaluator.nodes
+    n = nodes.n_points
+    if not nodes.multi:
+        tour = tuple(open_path_tsp(D, runs=runs, solver=solver))
+    else:
+        # point-level costs: the least over configurations, then alternate
+        Dp = np.full((n, n), np.inf)
+        for i in range(n):
+            for j in range(n):
+                if i != j:
+                    blk = D[nodes.offset[i]:nodes.offset[i + 1],
+                            nodes.offset[j]:nodes.offset[j + 1]]
+                    Dp[i, j] = blk.min()
+        order = open_path_tsp(Dp, runs=runs, solver=solver)
+        tour = choose_configs(D, nodes, order)
+        for _ in range(5):
+            chosen = np.array(sorted(tour, key=lambda v: nodes.point[v]))
+            sub = D[np.ix_(chosen, chosen)]
+            order = open_path_tsp(sub, runs=runs, solver=solver)
+            new = choose_configs(D, nodes, order)
+            if path_cost(D, new) >= path_cost(D, tour) - 1e-12:
+                break
+            tour = new
+    info["surrogate_cost"] = path_cost(D, tour)
+    return tuple(int(v) for v in tour), info
+
+
+@dataclass(frozen=True)
+class SurrogateOptions(BudgetOptions):
+    """The surrogate's pairwise cost: ``"joint"``, ``"tool"`` or ``"segment"``."""
+
+    surrogate: str = "joint"
+
+    def __post_init__(self):
+        super().__post_init__()
+        as_choice("surrogate", self.surrogate, COSTS)
+
+
+def _run(ctx, options: SurrogateOptions) -> Outcome:
+    tour, info = surrogate_tour(ctx.evaluator, options.surrogate, progress=ctx.progress)
+    info["start"] = f"surrogate ({options.surrogate})"
+    T = float(ctx.evaluator.evaluate([tour])[0])
+    return Outcome(tour=tour, best=T, extra=info,
+                   history=[{"stage": "surrogate",
+                             "evaluations": ctx.evaluator.n_evaluations, "best": T}])
+
+
+register(Searcher(name="surrogate", run=_run, options=SurrogateOptions,
+                  description="open-path TSP (LKH via elkai) on joint distance, tool distance "
+                              "or per-leg time bounds, evaluated once"))
