@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from conftest import PAPER_TOML
 
+import toptour
 from toptour import NoSolutionError, PlanarTwoLink, ProblemError, TraversalProblem
 from toptour.cli import main as cli
 
@@ -97,6 +98,40 @@ LIB = [
     ("sample-infeasible",
      lambda: problem(torque_limit=10.0).evaluate(range(4), n_grid=40).sample(0.01),
      NoSolutionError, "status 'infeasible'"),
+    # -- the defects found by trying toptour as users would ---------------------------------
+    ("no-finite-limit", lambda: problem(torque_limit=np.inf), ProblemError,
+     "limits: no finite torque, velocity, acceleration or tool speed limit"),
+    ("string-torque", lambda: problem(torque_limit="140"), ProblemError,
+     "torque_limit: expected numbers, got the string '140'"),
+    ("ragged-torque", lambda: problem(torque_limit=[[-1, -2], [3]]), ProblemError,
+     "torque_limit: expected numbers.*ragged"),
+    ("one-way-velocity", lambda: problem(velocity_limit=[[0.5, -1], [1, 1]]), ProblemError,
+     r"velocity_limit\[:, 0\]: a joint speed limit must allow both directions"),
+    ("unknown-inner-option", lambda: evaluate(foo=1), ProblemError,
+     "foo: not an option of inner method 'clarabel'"),
+    ("bool-order", lambda: evaluate(order=[False, True, 2, 3]), ProblemError,
+     "order: indices must be integers, not booleans"),
+    ("huge-grid", lambda: evaluate(n_grid=10**6), ProblemError,
+     "n_grid: 1000000 intervals is more than toptour builds"),
+    ("huge-sample", lambda: evaluate().sample(1e-9), ProblemError,
+     r"dt: 1e-09 s over T = .* samples, more than"),
+    ("gravity-at-rest", lambda: problem(torque_limit=10.0).evaluate(range(4), n_grid=40),
+     "infeasible", "cannot stand still at boundary_speed|even standing still"),
+    ("search-max-evaluations-0",
+     lambda: toptour.search(problem(), method="exact", n_grid=30, workers=1,
+                            max_evaluations=0), ProblemError, "max_evaluations: must be >= 1"),
+    ("search-negative-time-limit",
+     lambda: toptour.search(problem(), n_grid=30, workers=1, time_limit=-5), ProblemError,
+     "time_limit: must be > 0"),
+    ("search-negative-gap",
+     lambda: toptour.search(problem(), method="exact", n_grid=30, workers=1, gap_tol=-1),
+     ProblemError, "gap_tol: must be >= 0"),
+    ("search-option-of-another-method",
+     lambda: toptour.search(problem(), method="ga", n_grid=30, workers=1, chunk=3),
+     ProblemError, "chunk: not an option of method 'ga'"),
+    ("search-too-many-workers",
+     lambda: toptour.search(problem(), n_grid=30, workers=1000), ProblemError,
+     "workers: 1000 is more than 4 per core"),
 ]
 
 
@@ -128,6 +163,21 @@ def cli_cases(tmp_path):
     not_a_dir.write_text("")
     bad_orders = tmp_path / "bad.csv"
     bad_orders.write_text("0,1,2,3,4,5,6,7,8,9,9\n")
+    latin1 = tmp_path / "latin1.toml"
+    latin1.write_bytes(GOOD_TOML.replace("140.0", "140.0 # caf\u00e9").encode("latin-1"))
+    nul = tmp_path / "nul.toml"
+    nul.write_bytes(GOOD_TOML.encode() + b"\x00\x01")
+    binary_orders = tmp_path / "bin.csv"
+    binary_orders.write_bytes(bytes(range(256)))
+    nested = tmp_path / "nested.json"
+    nested.write_text("[" * 100_000 + "]" * 100_000)
+    bools = tmp_path / "bools.json"
+    bools.write_text("[[false, true, 2, 3, 4, 5, 6, 7, 8, 9, 10]]")
+    ragged = paper_file(tmp_path, GOOD_TOML.replace("torque = 140.0",
+                                                    "torque = [[-1.0, -2.0], [3.0]]"))
+    opts = paper_file(tmp_path, GOOD_TOML + '[search]\nmethod = "ga"\n[search.options]\n'
+                                            'time_limit = "10"\n')
+    no_limits = paper_file(tmp_path, GOOD_TOML.replace("[limits]\ntorque = 140.0\n", ""))
     return {
         "malformed-toml": (["evaluate", paper_file(tmp_path, "[robot\n"), "--orders",
                             str(orders)], "not valid TOML"),
@@ -149,12 +199,30 @@ def cli_cases(tmp_path):
                                  "--out", str(not_a_dir / "r.csv")], "cannot write"),
         "bad-workers": (["evaluate", good, "--orders", str(orders), "--workers", "0"],
                         r"workers: must be >= 1, got 0"),
+        "latin1-problem": (["evaluate", str(latin1), "--orders", str(orders)],
+                           "not UTF-8 text"),
+        "nul-problem": (["evaluate", str(nul), "--orders", str(orders)], "NUL bytes"),
+        "directory-problem": (["evaluate", str(tmp_path), "--orders", str(orders)],
+                              "is a directory"),
+        "binary-orders": (["evaluate", good, "--orders", str(binary_orders)],
+                          "not UTF-8 text|NUL bytes"),
+        "nested-orders": (["evaluate", good, "--orders", str(nested)], "nested too deeply"),
+        "bool-orders": (["evaluate", good, "--orders", str(bools)], "not booleans"),
+        "bad-scheduler": (["evaluate", good, "--orders", str(orders), "--scheduler",
+                           "not-an-address"], "scheduler: cannot connect"),
+        "ragged-torque-file": (["evaluate", ragged, "--orders", str(orders)], "ragged"),
+        "string-search-option": (["solve", opts, "--out", str(tmp_path / "o"), "--quiet"],
+                                 r"\[search.options\] time_limit: expected a number"),
+        "no-limits-file": (["evaluate", no_limits, "--orders", str(orders)],
+                           "no finite torque"),
     }
 
 
 CLI_IDS = ["malformed-toml", "unknown-key", "wrong-type", "missing-table", "no-such-file",
            "orders-not-permutation", "store-not-toptour", "read-only-output",
-           "output-under-a-file", "bad-workers"]
+           "output-under-a-file", "bad-workers", "latin1-problem", "nul-problem",
+           "directory-problem", "binary-orders", "nested-orders", "bool-orders",
+           "bad-scheduler", "ragged-torque-file", "string-search-option", "no-limits-file"]
 
 
 @pytest.mark.parametrize("case", CLI_IDS)
@@ -162,7 +230,7 @@ def test_cli_bad_input(case, tmp_path, capsys):
     if case == "read-only-output" and os.geteuid() == 0:
         pytest.skip("root ignores directory permissions")
     argv, pattern = cli_cases(tmp_path)[case]
-    code = cli(argv + ["--quiet"] if argv[0] == "evaluate" else argv)
+    code = cli(argv + ["--quiet"] if argv[0] == "evaluate" and "--quiet" not in argv else argv)
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2
     assert len(err) == 1 and "Traceback" not in err[0]

@@ -48,16 +48,31 @@ def test_evaluate_json_matches_library(orders_csv, tmp_path):
 
 
 def test_orders_json_file_and_store_resume(orders_csv, tmp_path):
+    """A rerun takes every order from the store, with the stored values; a damaged row is
+    refused, not trusted."""
     _, orders = orders_csv
     jpath = tmp_path / "orders.json"
     jpath.write_text(json.dumps(orders[:3]))
     store = tmp_path / "r.sqlite"
-    first = run("evaluate", PAPER, "--orders", str(jpath), "--n-grid", "50", "--workers", "1",
-                "--store", str(store), "--json")
+    args = ("evaluate", PAPER, "--orders", str(jpath), "--n-grid", "50", "--workers", "1",
+            "--store", str(store))
+    first = run(*args, "--json")
     assert first.returncode == 0, first.stderr
-    again = run("evaluate", PAPER, "--orders", str(jpath), "--n-grid", "50", "--workers", "1",
-                "--store", str(store))
-    assert again.returncode == 0 and "3 from the store" in again.stdout
+    again = run(*args, "--json")
+    assert again.returncode == 0
+    assert json.loads(again.stdout) == json.loads(first.stdout)
+    fresh = run(*args[:-2], "--json")  # no store: solved again, the same values
+    for a, b in zip(json.loads(fresh.stdout), json.loads(first.stdout), strict=True):
+        assert a["order"] == b["order"] and a["status"] == b["status"]
+        assert a["duration"] == pytest.approx(b["duration"], rel=1e-9)
+    text = run(*args)
+    assert "3 from the store" in text.stdout
+    db = sqlite3.connect(store)
+    db.execute("UPDATE results SET duration = 'abc' WHERE rowid = 1")
+    db.commit()
+    db.close()
+    damaged = run(*args)
+    assert damaged.returncode == 2 and "damaged row" in damaged.stderr
 
 
 def count_rows(store):

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import toptour
 from toptour import PlanarTwoLink, TraversalProblem
 
 ROBOT = PlanarTwoLink()
@@ -116,3 +117,97 @@ def test_solver_stopped_early_is_never_optimal():
     assert "Clarabel" in r.message
     if r.status == "solver_error":
         assert r.duration == float("inf")
+
+
+# -- never a wrong answer called optimal: limits of very different scales ---------------------
+@st.composite
+def scaled_limits(draw):
+    """Limits spanning 1e-6..1e6 in every family (each family present or not)."""
+    scale = st.floats(-6.0, 6.0)
+    torque = 10 ** draw(scale) * 140.0 if draw(st.booleans()) else None
+    velocity = 10 ** draw(scale) if draw(st.booleans()) else None
+    accel = 10 ** draw(scale) if draw(st.booleans()) else None
+    tool = 10 ** draw(scale) if draw(st.booleans()) else None
+    if torque is None and velocity is None and accel is None and tool is None:
+        torque = 140.0
+    return torque, velocity, accel, tool
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scaled_limits(), st.integers(0, 2**31 - 1))
+def test_optimal_only_when_every_limit_holds_densely(limits, seed):
+    """A result is "optimal" only if the dense resampling stays within 0.5% of every limit,
+    in the original units, whatever the scales of the limits."""
+    torque, velocity, accel, tool = limits
+    base = toptour.paper_example()
+    prob = TraversalProblem(ROBOT, base.points, torque_limit=torque, velocity_limit=velocity,
+                            acceleration_limit=accel, tool_speed_limit=tool)
+    order = np.random.default_rng(seed).permutation(11)
+    r = prob.evaluate(order, n_grid=100)
+    if r.status == "optimal":
+        worst = r.limit_ratios()["worst"]
+        assert worst <= 1.005, (r.limit_ratios(), limits)
+        traj = r.sample(r.duration / 4000)
+        if torque is not None:
+            assert np.abs(traj.tau).max() <= 1.005 * torque
+        if velocity is not None:
+            assert np.abs(traj.qd).max() <= 1.005 * velocity
+        if tool is not None:
+            assert traj.tool_speed.max() <= 1.005 * tool
+    else:
+        assert not r.success
+
+
+def test_tiny_velocity_limit_beside_torque_is_certified():
+    """Issue case: joint speed 1e-3 rad/s beside 140 N·m. The speed alone forces
+    T >= max_j (path length in joint j) / 1e-3; the old scaling returned 7277 s, 8.8x over."""
+    base = toptour.paper_example()
+    order = np.arange(11)
+    both = TraversalProblem(ROBOT, base.points, torque_limit=140.0, velocity_limit=1e-3)
+    only = TraversalProblem(ROBOT, base.points, velocity_limit=1e-3)
+    r = both.evaluate(order)
+    v = only.evaluate(order)
+    assert r.status == "optimal" and v.status == "optimal"
+    assert r.limit_ratios()["worst"] <= 1.005
+    s = np.linspace(0, 1, 20001)
+    dq = both.timing(order).path(s, order=1)
+    bound = np.trapezoid(np.abs(dq), s, axis=0).max() / 1e-3  # time at full joint speed
+    assert r.duration >= bound * (1 - 1e-3)
+    assert r.duration >= v.duration * (1 - 1e-6)  # a relaxation cannot be slower
+
+
+def test_every_limit_huge_is_not_below_the_torque_relaxation():
+    base = toptour.paper_example()
+    order = np.arange(11)
+    allh = TraversalProblem(ROBOT, base.points, torque_limit=1e9, velocity_limit=1e9,
+                            acceleration_limit=1e9, tool_speed_limit=1e9).evaluate(order)
+    torque_only = TraversalProblem(ROBOT, base.points, torque_limit=1e9).evaluate(order)
+    assert torque_only.status == "optimal"
+    assert allh.status in ("optimal", "inaccurate")
+    if allh.status == "optimal":
+        assert allh.duration >= torque_only.duration * (1 - 1e-6)
+        assert allh.limit_ratios()["worst"] <= 1.005
+
+
+def test_hull_holds_a_tool_speed_limit_between_grid_points():
+    base = toptour.paper_example()
+    prob = TraversalProblem(ROBOT, base.points, tool_speed_limit=1.0)
+    rng = np.random.default_rng(3)
+    for order in [np.arange(11)] + [rng.permutation(11) for _ in range(3)]:
+        r = prob.evaluate(order, n_grid=200)
+        assert r.status == "optimal"
+        assert r.sample(r.duration / 5000).tool_speed.max() <= 1.005
+        assert r.limit_ratios()["tool_speed"] <= 1.005
+
+
+def test_asymmetric_velocity_limit_is_honoured():
+    base = toptour.paper_example()
+    lim = [[-1.0, -1.0], [2.0, 2.0]]
+    order = np.arange(11)
+    asym = TraversalProblem(ROBOT, base.points, velocity_limit=lim).evaluate(order)
+    sym = TraversalProblem(ROBOT, base.points, velocity_limit=1.0).evaluate(order)
+    assert asym.status == sym.status == "optimal"
+    qd = asym.sample(asym.duration / 4000).qd
+    assert qd.min() >= -1.005 and qd.max() <= 2.01
+    assert qd.max() > 1.1  # it does use the larger positive limit
+    assert asym.duration < sym.duration

@@ -105,14 +105,19 @@ def test_time_identities(paper):
     """Rectangle time (eq. 20) and true time, recomputed independently from the weights."""
     timing = paper.timing(range(11))
     r = toptour.solve(timing, method="rbf", n_grid=60)
-    prog, w, grid = r.extra["program"], r.extra["weights"], r.extra["grid"]
+    w, grid = r.extra["weights"], r.extra["grid"]
+    delta, eps = r.extra["delta"], r.extra["eps"]
+
+    def a_of(s):  # eq. 15 written out here, not through toptour's basis code
+        s = np.atleast_1d(s)
+        return np.exp(-((s[:, None] - grid.s[None, :]) ** 2) / (2 * delta**2)) @ w - eps
+
     mid = 0.5 * (grid.s[:-1] + grid.s[1:])
-    a_mid, _ = prog.profile(w, mid)
-    assert r.extra["rectangle_time"] == pytest.approx(np.sum(grid.ds / np.sqrt(a_mid)),
-                                                      rel=1e-12)
+    assert r.extra["rectangle_time"] == pytest.approx(np.sum(grid.ds / np.sqrt(a_of(mid))),
+                                                      rel=1e-9)
 
     def inv_speed(s):
-        return 1.0 / np.sqrt(max(float(prog.profile(w, np.array([s]))[0][0]), 1e-300))
+        return 1.0 / np.sqrt(max(float(a_of(s)[0]), 1e-300))
 
     true, _ = quad(inv_speed, 0.0, 1.0, points=grid.s[grid.knot_index[1:-1]], limit=500)
     assert r.duration == pytest.approx(true, rel=2e-3)

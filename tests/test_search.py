@@ -223,12 +223,24 @@ def test_local_search_ends_at_a_local_optimum():
 
 
 def test_surrogate_seed_and_local_from_it():
+    """The surrogate's order is the open path of least joint distance (checked by brute
+    force), evaluated once; local search starts there and ends where no neighbour is faster."""
     prob = small(7)
     sur = toptour.search(prob, method="surrogate", n_grid=N_SMALL, workers=1)
     assert sur.n_distinct == 1 and sur.status == "feasible"
+    D = np.linalg.norm(prob.points[:, None] - prob.points[None], axis=2)
+
+    def length(o):
+        return sum(D[a, b] for a, b in zip(o[:-1], o[1:], strict=True))
+
+    best = min(length(p) for p in itertools.permutations(range(7)))
+    assert length(sur.order) == pytest.approx(best, rel=1e-9)
     loc = toptour.search(prob, method="local", n_grid=N_SMALL, workers=1)
     assert loc.history[0]["best"] == pytest.approx(sur.duration)
     assert loc.duration <= sur.duration
+    assert loc.extra["local_optimum"]
+    T = [prob.evaluate(list(nb), n_grid=N_SMALL).duration for nb in neighbours(loc.order)]
+    assert min(T) >= loc.duration * (1 - 1e-9)
 
 
 # -- reversal symmetry and the cache ----------------------------------------------------------
@@ -442,3 +454,15 @@ def test_shifted_and_planar_configurations():
         assert np.all(c >= -np.pi - 1e-12) and np.all(c <= [3 * np.pi, np.pi])
     with pytest.raises(ProblemError, match="elbow"):
         toptour.paper_example(elbow="up")
+
+
+def test_untrusted_inner_results_count_as_infeasible():
+    """A solver stopped short (here: two iterations) gives no certified profile; the search
+    treats every such order as +inf with its reason, and reports no order, not a poor one."""
+    prob = small(5)
+    res = toptour.search(prob, method="ga", n_grid=30, workers=1, pop_size=4, max_gen=2,
+                         inner_options={"max_iter": 2})
+    assert res.status == "not_found" and res.result is None and res.order == []
+    assert res.n_infeasible == res.n_distinct > 0
+    assert all(("accuracy" in k or "solver error" in k or "not certified" in k)
+               for k in res.infeasible_reasons), res.infeasible_reasons

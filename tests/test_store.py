@@ -54,3 +54,45 @@ def test_truncated_store_is_reported(tmp_path):
     with pytest.raises(ProblemError, match="store"):
         with ResultStore(path) as st:
             st.get_many("p", [[i, i + 1] for i in range(300)])
+
+
+@pytest.mark.parametrize("column, value", [("duration", "abc"), ("duration", -5.0),
+                                           ("status", "great"), ("order_json", "not json")])
+def test_tampered_rows_are_refused(tmp_path, column, value):
+    path = tmp_path / "r.sqlite"
+    with ResultStore(path) as st:
+        st.put("p", [0, 1, 2], summary(1.5))
+    db = sqlite3.connect(path)
+    db.execute(f"UPDATE results SET {column} = ?", (value,))
+    db.commit()
+    db.close()
+    with ResultStore(path) as st, pytest.raises(ProblemError, match="damaged row"):
+        st.get_many("p", [[0, 1, 2]])
+
+
+def test_store_key_follows_the_urdf_content_not_its_name(tmp_path):
+    """Editing the URDF a problem file names (a heavier link) must not reuse old rows."""
+    pytest.importorskip("pinocchio")
+    from pathlib import Path
+
+    from toptour.io.problem_file import load_problem
+
+    urdf = tmp_path / "arm.urdf"
+    text = (Path(__file__).parent / "data" / "planar_2r.urdf").read_text()
+    urdf.write_text(text)
+    problem = tmp_path / "p.toml"
+    problem.write_text('[robot]\ntype = "urdf"\nfile = "arm.urdf"\ntool_frame = "tool"\n'
+                       '[points]\nspace = "joint"\njoints = [[0.1, 1.0], [0.6, 1.4], '
+                       '[1.1, 0.9]]\n[limits]\ntorque = 140\n')
+    before = load_problem(problem)
+    heavier = text.replace('<mass value="2.5"/>', '<mass value="7.5"/>')
+    assert heavier != text, "the test URDF's second link weighs 2.5 kg"
+    urdf.write_text(heavier)
+    after = load_problem(problem)
+    assert after.problem_key() != before.problem_key()
+    T0 = before.problem.evaluate([0, 1, 2], n_grid=30).duration
+    T1 = after.problem.evaluate([0, 1, 2], n_grid=30).duration
+    assert T1 != pytest.approx(T0, rel=1e-6)  # the edit matters, so stale rows would be wrong
+    # a number written 140 or 140.0 is one problem
+    problem.write_text(problem.read_text().replace("torque = 140", "torque = 140.0"))
+    assert load_problem(problem).problem_key() == after.problem_key()

@@ -10,8 +10,13 @@ from .errors import ProblemError
 
 
 def _short(value) -> str:
-    text = np.array2string(np.asarray(value), threshold=8, precision=6) if not isinstance(
-        value, str) else repr(value)
+    if isinstance(value, str):
+        text = repr(value)
+    else:
+        try:
+            text = np.array2string(np.asarray(value), threshold=8, precision=6)
+        except (TypeError, ValueError):  # ragged nesting
+            text = repr(value)
     return text if len(text) <= 120 else text[:117] + "..."
 
 

@@ -10,7 +10,6 @@ import argparse
 import csv
 import dataclasses
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import numpy as np
 
 from ._util import plain
 from .errors import ProblemError, ToptourError
+from .topp.result import USABLE
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_INTERRUPT = 0, 1, 2, 130
 
@@ -41,14 +41,22 @@ def read_orders(path, n_points: int) -> list[list[int]]:
 
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ProblemError(f"{path}: not UTF-8 text (byte {exc.start}): an orders file is "
+                           f"CSV or JSON text") from None
     except OSError as exc:
         raise ProblemError(f"{path}: cannot read orders: {exc.strerror}") from None
+    if "\x00" in text:
+        raise ProblemError(f"{path}: holds NUL bytes: an orders file is CSV or JSON text")
     if path.suffix.lower() == ".json":
         try:
             raw = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ProblemError(f"{path}: not valid JSON: {exc}") from None
+        except RecursionError:
+            raise ProblemError(f"{path}: JSON nested too deeply: expected a list of "
+                               f"orders (lists of integers)") from None
         if not isinstance(raw, list):
             raise ProblemError(f"{path}: expected a JSON list of orders")
         lines = [(i + 1, o) for i, o in enumerate(raw)]
@@ -74,16 +82,20 @@ def read_orders(path, n_points: int) -> list[list[int]]:
     return orders
 
 
-def write_rows(path, rows: list[dict]) -> None:
-    """Rows (order, status, duration, ...) to CSV or JSON by the file's suffix."""
+#: what the command line keeps of each evaluated order (and writes to CSV)
+ROW_COLUMNS = ("status", "duration", "message", "method", "scheme", "n_grid", "iterations",
+               "solve_time", "worst_limit_use")
+
+
+def write_rows(path, rows) -> None:
+    """Rows (order, status, duration, ...) to CSV (streamed) or JSON by the file's suffix."""
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.suffix.lower() == ".json":
-            path.write_text(json.dumps(plain(rows), indent=1) + "\n", encoding="utf-8")
+            path.write_text(json.dumps(plain(list(rows)), indent=1) + "\n", encoding="utf-8")
             return
-        cols = ["order", "status", "duration", "message", "method", "scheme", "n_grid",
-                "iterations", "solve_time"]
+        cols = ["order", *ROW_COLUMNS]
         with path.open("w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)
             w.writerow(cols)
@@ -110,16 +122,20 @@ def cmd_evaluate(args) -> int:
     orders = read_orders(args.orders, pf.problem.n_points)
     key = pf.problem_key()
     store = ResultStore(args.store) if args.store else None
-    done: dict[str, dict] = {}
+    done: dict[str, tuple] = {}  # order key -> ROW_COLUMNS values (compact for large batches)
+
+    def keep(summary):
+        return tuple(summary.get(c) for c in ROW_COLUMNS)
+
     try:
         if store is not None:
-            done = store.get_many(key, orders)
+            done = {k: keep(v) for k, v in store.get_many(key, orders).items()}
         todo = [o for o in dict.fromkeys(map(tuple, orders)) if order_key(o) not in done]
         bar = _progress(len(todo), "evaluate", args.quiet)
         try:
             for i, summary in evaluate_orders(pf.problem, todo, settings, workers=args.workers,
                                               scheduler=args.scheduler):
-                done[order_key(todo[i])] = summary
+                done[order_key(todo[i])] = keep(summary)
                 if store is not None:
                     store.put(key, todo[i], summary)
                 bar.update(1)
@@ -128,22 +144,25 @@ def cmd_evaluate(args) -> int:
     finally:
         if store is not None:
             store.close()
-    rows = []
-    for o in orders:
-        r = dict(done[order_key(o)])
-        r["order"] = list(o)
-        rows.append(r)
+
+    def rows():
+        for o in orders:
+            r = dict(zip(ROW_COLUMNS, done[order_key(o)], strict=True))
+            r["order"] = list(o)
+            yield r
+
     if args.out:
-        write_rows(args.out, rows)
+        write_rows(args.out, rows())
+    trusted = [(r["duration"], r["order"]) for r in rows() if r["status"] in USABLE]
     if args.json:
-        print(json.dumps(plain(rows)))
+        print(json.dumps(plain(list(rows()))))
     else:
-        best = min(rows, key=lambda r: r["duration"] if r["duration"] is not None else math.inf)
-        n_ok = sum(r["status"] in ("optimal", "feasible") for r in rows)
-        print(f"{len(rows)} orders, {n_ok} feasible, {len(rows) - n_ok} not; "
-              f"{len(rows) - len(todo)} from the store")
-        if best["duration"] is not None and math.isfinite(best["duration"]):
-            print(f"best order {best['order']}  T = {best['duration']:.6f} s")
+        n_ok = len(trusted)
+        print(f"{len(orders)} orders, {n_ok} feasible (certified), {len(orders) - n_ok} not; "
+              f"{len(orders) - len(todo)} from the store")
+        if trusted:
+            T, order = min(trusted)
+            print(f"best order {order}  T = {T:.6f} s")
     return EXIT_OK
 
 
@@ -265,16 +284,22 @@ def cmd_plot(args) -> int:
         raise ProblemError(f"{path}: cannot read: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise ProblemError(f"{path}: not valid JSON: {exc}") from None
-    for key in ("problem_toml", "search", "inner"):
-        if key not in record:
-            raise ProblemError(f"{path}: not a toptour result file (no {key!r})")
-    srch = record["search"]
+    need = {"problem_toml": str, "search": dict, "inner": dict}
+    for key, kind in need.items():
+        if not isinstance(record, dict) or not isinstance(record.get(key), kind):
+            raise ProblemError(f"{path}: not a toptour result file (no {key!r} {kind.__name__})")
+    srch, inner = record["search"], record["inner"]
+    for table, key in (("inner", "method"), ("inner", "n_grid"), ("search", "order")):
+        if key not in record[table]:
+            raise ProblemError(f"{path}: not a toptour result file (no {table}.{key})")
     if not srch.get("order"):
         raise ProblemError(f"{path}: the result has no feasible order to plot")
-    pf = loads_problem(record["problem_toml"], source=record.get("problem_file", str(path)))
-    inner = record["inner"]
+    pf = loads_problem(record["problem_toml"], source=str(record.get("problem_file", path)))
     res = pf.problem.evaluate(srch["order"], method=inner["method"], n_grid=inner["n_grid"],
-                              scheme=inner["scheme"], configs=srch.get("configs"))
+                              scheme=inner.get("scheme"), configs=srch.get("configs"))
+    if not res.success:
+        raise ProblemError(f"{path}: its order is not feasible for its problem any more "
+                           f"({res.status}: {res.message})")
     out = _out_dir(args.out or path.parent)
     figs = save_paper_figures(pf.problem, srch["order"], res, out, history=srch.get("history"))
     for f in figs:

@@ -85,9 +85,13 @@ def _watch_parent(parent: int) -> None:
             os._exit(70)
 
 
-def _die_with_parent() -> None:
-    parent = os.getppid()
-    if sys.platform.startswith("linux"):
+def _die_with_parent(parent: int, pdeathsig: bool) -> None:
+    """Exit when ``parent`` (the pool's creator, by PID) is gone: at once if it already is,
+    else by the kernel's parent-death signal (Linux, pool made by the main thread) and by a
+    watchdog thread."""
+    if os.getppid() != parent:  # the parent died before this worker got here
+        os._exit(70)
+    if pdeathsig and sys.platform.startswith("linux"):
         try:
             import ctypes
             import signal
@@ -102,12 +106,9 @@ def _die_with_parent() -> None:
                      name="toptour-parent-watch").start()
 
 
-def _init_worker(payload: bytes, pdeathsig: bool) -> None:
+def _init_worker(payload: bytes, parent: int, pdeathsig: bool) -> None:
     global _STATE
-    if pdeathsig:
-        _die_with_parent()
-    else:
-        threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+    _die_with_parent(parent, pdeathsig)
     pin_threads()
     _STATE = pickle.loads(payload)
 
@@ -194,7 +195,8 @@ class Executor:
             self._pool = ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=mp.get_context(self.mp_context),
                 initializer=_init_worker,
-                initargs=(payload, threading.current_thread() is threading.main_thread()))
+                initargs=(payload, os.getpid(),
+                          threading.current_thread() is threading.main_thread()))
         return self._pool
 
     def _submit(self, fn, *args):

@@ -67,6 +67,9 @@ class _JointBounds(Constraint):
     lower: np.ndarray
     upper: np.ndarray
 
+    def __post_init__(self):  # subclasses check their own bounds here
+        pass
+
     @property
     def n_dof(self) -> int:
         return self.lower.size

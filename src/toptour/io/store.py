@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import sqlite3
 import time
 from pathlib import Path
@@ -19,13 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ProblemError
+from ..topp.result import STATUSES, USABLE
 
 #: ``PRAGMA application_id`` of a toptour store ("topt")
 APPLICATION_ID = 0x746F7074
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 _COLUMNS = ("order_json", "status", "duration", "message", "method", "scheme", "n_grid",
-            "iterations", "solve_time", "created")
+            "iterations", "solve_time", "worst_limit_use", "created")
 
 
 def problem_fingerprint(problem, inner) -> str:
@@ -111,8 +113,12 @@ class ResultStore:
             "CREATE TABLE IF NOT EXISTS results ("
             " problem TEXT NOT NULL, order_key TEXT NOT NULL, order_json TEXT NOT NULL,"
             " status TEXT NOT NULL, duration REAL, message TEXT, method TEXT, scheme TEXT,"
-            " n_grid INTEGER, iterations INTEGER, solve_time REAL, created REAL,"
+            " n_grid INTEGER, iterations INTEGER, solve_time REAL, worst_limit_use REAL,"
+            " created REAL,"
             " PRIMARY KEY (problem, order_key))")
+        cols = {r[1] for r in db.execute("PRAGMA table_info(results)")}
+        if "worst_limit_use" not in cols:  # a version-1 store: add the certificate's column
+            db.execute("ALTER TABLE results ADD COLUMN worst_limit_use REAL")
         db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
         db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
                    (str(SCHEMA_VERSION),))
@@ -150,12 +156,26 @@ class ResultStore:
                                "ORDER BY rowid", (problem,))
         return [self._row(r) for r in cur]
 
-    @staticmethod
-    def _row(values) -> dict:
+    def _row(self, values) -> dict:
+        """A stored row, checked: a tampered or damaged row is refused, never trusted."""
         row = dict(zip(_COLUMNS, values, strict=True))
-        row["order"] = json.loads(row.pop("order_json"))
-        if row["duration"] is None:
-            row["duration"] = float("inf")
+        try:
+            row["order"] = json.loads(row.pop("order_json"))
+            ok = isinstance(row["order"], list) and all(
+                isinstance(i, int) and not isinstance(i, bool) for i in row["order"])
+        except (TypeError, ValueError):
+            ok = False
+        dur = row["duration"]
+        if dur is None:
+            row["duration"] = dur = float("inf")
+        if not ok or row["status"] not in STATUSES or isinstance(dur, (str, bytes)) or not (
+                isinstance(dur, (int, float)) and dur > 0):
+            raise ProblemError(
+                f"store: {self.path}: a damaged row (status {row.get('status')!r}, duration "
+                f"{dur!r}, order {values[0]!r}); delete the store or this row to go on")
+        if row["status"] in USABLE and not math.isfinite(dur):
+            raise ProblemError(f"store: {self.path}: a damaged row (status {row['status']!r} "
+                               f"with no duration)")
         return row
 
     # -- writing -----------------------------------------------------------------------------
@@ -166,12 +186,12 @@ class ResultStore:
         dur = None if dur is None or dur == float("inf") else float(dur)
         self._db.execute(
             "INSERT OR IGNORE INTO results (problem, order_key, order_json, status, duration,"
-            " message, method, scheme, n_grid, iterations, solve_time, created)"
-            " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            " message, method, scheme, n_grid, iterations, solve_time, worst_limit_use, created)"
+            " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (problem, order_key(order), json.dumps([int(i) for i in order]), summary["status"],
              dur, summary.get("message", ""), summary.get("method"), summary.get("scheme"),
              summary.get("n_grid"), summary.get("iterations"), summary.get("solve_time"),
-             time.time()))
+             summary.get("worst_limit_use"), time.time()))
         self._db.commit()
 
     def close(self) -> None:

@@ -183,10 +183,12 @@ class PlanarTwoLink(Robot):
         bad = np.flatnonzero(np.abs(cos2) > 1 + tol)
         if bad.size:
             i = int(bad[0])
+            r = float(np.sqrt(r2[i]))
+            edge = l1 + l2 if r > l1 + l2 else abs(l1 - l2)
             raise ProblemError(
                 f"points[{i}] = {pts[i].tolist()} is unreachable: its distance from the base is "
-                f"{np.sqrt(r2[i]):.6g} m, outside the reachable annulus "
-                f"[{abs(l1 - l2):.6g}, {l1 + l2:.6g}] m")
+                f"{r:.15g} m, {abs(r - edge):.3g} m {'beyond' if r > edge else 'inside'} the "
+                f"reachable annulus [{abs(l1 - l2):.15g}, {l1 + l2:.15g}] m")
         q2 = elbow * np.arccos(np.clip(cos2, -1.0, 1.0))
         q1 = np.arctan2(pts[:, 1], pts[:, 0]) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
         q1 = wrap_to_pi(q1)

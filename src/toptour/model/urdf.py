@@ -62,9 +62,41 @@ def read_urdf(source) -> str:
         raise ProblemError(
             f"urdf: expected a file path or URDF XML text, got {type(source).__name__}")
     path = Path(source)
+    if path.is_dir():
+        raise ProblemError(f"urdf: {str(path)!r} is a directory, not a URDF file")
     if not path.is_file():
         raise ProblemError(f"urdf: no such file {str(path)!r}")
-    return path.read_text()
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ProblemError(f"urdf: {str(path)!r} is not UTF-8 text (byte {exc.start})") from None
+
+
+def _quiet_parse(build, text):
+    """Run pinocchio's URDF parser with the C++ library's own stderr lines captured (they
+    would print before toptour's error); returns (model, what the parser printed)."""
+    import os
+    import sys
+    import tempfile
+
+    sys.stderr.flush()
+    with tempfile.TemporaryFile() as tmp:
+        saved = os.dup(2)
+        os.dup2(tmp.fileno(), 2)
+        try:
+            try:
+                model, exc = build(text), None
+            except Exception as e:  # noqa: BLE001 - pinocchio raises plain exceptions
+                model, exc = None, e
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        tmp.seek(0)
+        printed = tmp.read().decode("utf-8", "replace").strip()
+    if exc is not None:
+        detail = f"; the parser said: {printed}" if printed else ""
+        raise ProblemError(f"urdf: pinocchio could not parse it: {exc}{detail}") from None
+    return model
 
 
 def _rodrigues(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -120,10 +152,7 @@ class UrdfRobot(Robot):
                                velocity_limit=velocity_limit, effort_limit=effort_limit,
                                n_threads=n_threads)
         self.urdf = urdf
-        try:
-            model = pin.buildModelFromXML(urdf)
-        except Exception as exc:  # noqa: BLE001 - pinocchio raises plain exceptions
-            raise ProblemError(f"urdf: pinocchio could not parse it: {exc}") from None
+        model = _quiet_parse(pin.buildModelFromXML, urdf)
         if gravity is not None:
             gv = as_float_array("gravity", gravity, shape=(3,))
             model.gravity = pin.Motion(gv, np.zeros(3))

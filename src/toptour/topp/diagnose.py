@@ -55,8 +55,46 @@ def explain_fixed(disc) -> str | None:
                 return _named(disc, name[g], g)
     return None
 
+def _static_violation(disc, g: int) -> str | None:
+    """At a rest point: a limit already broken with the arm standing still (a = b = 0)."""
+    grid = disc.grid
+    for seg in sorted({int(grid.segment[min(g, grid.n_intervals - 1)]),
+                       int(grid.segment[max(g - 1, 0)])}):
+        rows = disc.timing.rows_at(grid.s[[g]], [seg])
+        r = rows.ratios(np.zeros(1), np.zeros(1))[0]
+        if r.size and r.max() > 1.0:
+            j = int(np.argmax(r))
+            return (f"{rows.names[j]} at rest (gravity alone) is {r[j]:.6g} times its limit "
+                    f"at s = {grid.s[g]:.6g}")
+    return None
+
+
 def _named(disc, name: str, g: int) -> str:
-    speed = np.sqrt(disc.fixed_value[list(disc.fixed_index).index(g)]) * float(
-        disc.timing.tool_speed_factor(disc.grid.s[[g]])[0])
+    value = disc.fixed_value[list(disc.fixed_index).index(g)]
+    speed = np.sqrt(value) * float(disc.timing.tool_speed_factor(disc.grid.s[[g]])[0])
+    if value == 0:
+        static = _static_violation(disc, g)
+        if static:
+            return (f"infeasible: the arm cannot stand still at {name} (a rest point): "
+                    f"{static}")
     return (f"infeasible: {name} = {speed:.6g} m/s cannot be met: no motion on the "
             f"neighbouring grid interval respects the limits at that speed")
+
+
+def explain_static(disc) -> str | None:
+    """After an infeasible solve: the grid points where a limit is broken by the arm at rest
+    (gravity alone: a = b = 0), which is the usual cause (a torque limit below the load)."""
+    grid = disc.grid
+    seg = np.append(grid.segment, grid.segment[-1])
+    rows = disc.timing.rows_at(grid.s, seg)
+    if rows.n_rows == 0:
+        return None
+    r = rows.ratios(np.zeros(grid.s.size), np.zeros(grid.s.size))
+    bad = r.max(axis=1) > 1.0
+    if not bad.any():
+        return None
+    e, j = np.unravel_index(int(np.argmax(r)), r.shape)
+    return (f"infeasible: no motion along this path respects the limits; even standing still, "
+            f"a limit is broken at {int(bad.sum())} of {grid.s.size} grid points (worst: "
+            f"{rows.names[j]} is {r[e, j]:.4g} times its limit at s = {grid.s[e]:.4g}, the "
+            f"load of gravity)")

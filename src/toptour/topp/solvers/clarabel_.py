@@ -33,7 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..._validate import as_int, as_optional_limit
-from ..diagnose import explain_fixed
+from ..diagnose import explain_fixed, explain_static
 from ..discretization import SCHEMES
 from ..registry import InnerSolver, alias, register
 from ..result import SolverStats, Status, make_result
@@ -270,7 +270,7 @@ def status_of(raw: str, disc) -> tuple[Status, str]:
     """toptour's status and message for a Clarabel status name (shared with CVXPY's)."""
     status = _STATUS.get(raw, Status.SOLVER_ERROR)
     if status == Status.INFEASIBLE:
-        message = explain_fixed(disc) or (
+        message = explain_fixed(disc) or explain_static(disc) or (
             f"infeasible: no motion along this path respects the limits (Clarabel: {raw})")
     elif status == Status.OPTIMAL:
         message = "optimal"
