@@ -143,6 +143,14 @@ class RowSet:
                    families=sum((p.families for p in parts), ()),
                    orders=cat([p.orders for p in parts]))
 
+    def stack(self, other: RowSet) -> RowSet:
+        """These rows and ``other``'s (the same columns) at more evaluation points (axis 0)."""
+        cat = np.concatenate
+        return RowSet(A=cat([self.A, other.A]), B=cat([self.B, other.B]),
+                      lo=cat([self.lo, other.lo]), hi=cat([self.hi, other.hi]),
+                      offset=cat([self.offset, other.offset]), squared=self.squared,
+                      names=self.names, families=self.families, orders=self.orders)
+
     def columns(self, mask) -> RowSet:
         """A subset of the limit columns (``mask`` over axis 1)."""
         mask = np.asarray(mask, dtype=bool)

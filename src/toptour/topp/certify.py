@@ -7,9 +7,13 @@ in N·m, rad/s, m/s:
 
 - at the scheme's own evaluation points (where the discretized problem puts its rows), every
   limit's use must be at most ``1 + grid_tol``;
-- for the schemes that promise the limits between grid points too (``"hull"``), on a dense
-  resampling of every interval (``n_dense`` points, ends included, the same resampling as
-  :meth:`~toptour.topp.result.Parameterization.limit_ratios`), at most ``1 + dense_tol``.
+- for the schemes that promise the limits between grid points too (``"hull"``), between the
+  grid points, at most ``1 + dense_tol``. ``"hull"`` bounds the quadratic interpolant of every
+  row through u = 0, 1/2, 1 of each interval; what it leaves is the remainder, whose leading
+  (cubic) term ``u (u - 1/2) (u - 1)`` peaks at ``u = 1/2 +- 1/(2 sqrt 3)``: the check is made
+  there (:data:`DENSE_U`), two points per interval, the ones the scheme can miss. (The
+  user-facing :meth:`~toptour.topp.result.Parameterization.limit_ratios` resamples 16 points
+  per interval; the property tests hold certified profiles to 0.5% on it.)
 
 What fails the dense check can be mended: the rows at a dense point are linear in
 ``(a_k, a_{k+1})`` like every other row of that interval, so :func:`dense_rows` returns them,
@@ -31,8 +35,10 @@ from .discretization import DENSE_SCHEMES, layout, pairs
 GRID_TOL = 1e-6
 #: allowed limit use on the dense resampling of the schemes that promise it
 DENSE_TOL = 5e-3
-#: resampling points per interval (ends included), as ``limit_ratios()``
+#: resampling points per interval (ends included) of ``limit_ratios()``
 N_DENSE = 16
+#: where the certificate checks between grid points: the extrema of the hull's cubic remainder
+DENSE_U = (0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0))
 
 
 @dataclass(frozen=True)
@@ -52,7 +58,9 @@ class Certificate:
     worst_s : float
         Its path parameter.
     grid_tol, dense_tol : float
-    n_dense : int
+    dense_points : float
+        Points per interval of the dense check (on average: 2, plus 16 on the intervals too
+        coarse for the quadratic model).
     refinements : int
         Rounds of dense rows added before this check.
     """
@@ -64,7 +72,7 @@ class Certificate:
     worst_s: float
     grid_tol: float = GRID_TOL
     dense_tol: float = DENSE_TOL
-    n_dense: int = N_DENSE
+    dense_points: float = len(DENSE_U)
     refinements: int = 0
 
     @property
@@ -81,10 +89,11 @@ class Certificate:
                 f"its limit ({where})")
 
 
-def dense_samples(grid, a, b, n_dense: int = N_DENSE):
-    """Points resampling every interval: (interval k, u, s, segment, a, b), each (N * n,)."""
+def dense_samples(grid, a, b, n_dense: int = N_DENSE, u=None):
+    """Points resampling every interval: (interval k, u, s, segment, a, b), each (N * n,):
+    ``n_dense`` points per interval, ends included, or the fractions ``u`` of each."""
     N = grid.n_intervals
-    u = np.linspace(0.0, 1.0, max(int(n_dense), 2))
+    u = np.linspace(0.0, 1.0, max(int(n_dense), 2)) if u is None else np.asarray(u, float)
     k = np.repeat(np.arange(N), u.size)
     uu = np.tile(u, N)
     s = (grid.s[:-1, None] + grid.ds[:, None] * u[None, :]).ravel()
@@ -112,7 +121,69 @@ def _worst(ratios, names, s):
     return float(ratios[e, j]), names[j], float(s[e])
 
 
-def check(disc, a, b, *, points=None, n_dense: int = N_DENSE, dense: bool | None = None,
+#: a cubic remainder above this share of a limit marks an interval for the full resampling
+REMAINDER_TOL = 1e-3
+
+
+def _values(rows, a, b):
+    """Physical values of the rows (E, R) and each row's tightest finite limit size (E, R)."""
+    v = rows.A * a[:, None] + rows.B * b[:, None] + rows.offset
+    with np.errstate(invalid="ignore"):
+        lim = np.fmin(np.where(np.isfinite(rows.hi), np.abs(rows.hi + rows.offset), np.nan),
+                      np.where(np.isfinite(rows.lo), np.abs(rows.lo + rows.offset), np.nan))
+    return v, np.where(np.isfinite(lim) & (lim > 0), lim, np.inf)
+
+
+def _dense(disc, a, b, v_scheme, dense_u):
+    """The points examined between grid points, their rows and (a, b) there.
+
+    Every interval at ``dense_u`` (the extrema of the hull's cubic remainder); an interval
+    whose rows there differ from their quadratic interpolant through u = 0, 1/2, 1 by more than
+    :data:`REMAINDER_TOL` of the limit (a grid too coarse for the quadratic model) is also
+    resampled at :data:`N_DENSE` points, so higher-order terms cannot hide a violation.
+    """
+    grid, timing = disc.grid, disc.timing
+    N = grid.n_intervals
+    k, u, s, seg, a_d, b_d = dense_samples(grid, a, b, u=dense_u)
+    rows = timing.rows_at(s, seg)
+    v, lim = _values(rows, a_d, b_d)
+    v0, v1, vm = v_scheme[0:2 * N:2][k], v_scheme[1:2 * N:2][k], v_scheme[2 * N:][k]
+    uu = u[:, None]
+    quad = v0 * (1 - uu) * (1 - 2 * uu) + vm * 4 * uu * (1 - uu) + v1 * uu * (2 * uu - 1)
+    rem = np.abs(v - quad) / lim
+    coarse = np.zeros(N, bool)
+    if rem.size:
+        np.logical_or.at(coarse, k, (rem > REMAINDER_TOL).any(axis=1))
+    if coarse.any():
+        kk, uf, sf, segf, af, bf = dense_samples(grid, a, b, N_DENSE)
+        sel = coarse[kk]
+        rows = rows.stack(timing.rows_at(sf[sel], segf[sel]))
+        k, u, s = (np.concatenate([x, y[sel]]) for x, y in ((k, kk), (u, uf), (s, sf)))
+        a_d, b_d = np.concatenate([a_d, af[sel]]), np.concatenate([b_d, bf[sel]])
+    return k, u, s, rows, a_d, b_d, int(coarse.sum())
+
+
+def _examine(disc, a, b, points, dense, dense_u):
+    timing = disc.timing
+    interval, alpha, s_eval, seg_eval = _scheme_points(disc)
+    if points is not None:
+        interval, alpha, s_eval, seg_eval = (x[points] for x in (interval, alpha, s_eval,
+                                                                 seg_eval))
+    a_e = alpha * a[interval] + (1 - alpha) * a[interval + 1]
+    rows = disc.scheme_rows if disc.scheme_rows is not None else timing.rows_at(s_eval,
+                                                                                seg_eval)
+    if points is not None and disc.scheme_rows is not None:
+        rows = rows.take(points)
+    grid_part = (rows, rows.ratios(a_e, b[interval]), s_eval)
+    if dense is None:
+        dense = disc.scheme in DENSE_SCHEMES and points is None
+    if not dense:
+        return grid_part, None
+    v_scheme, _ = _values(rows, a_e, b[interval])
+    return grid_part, _dense(disc, a, b, v_scheme, dense_u)
+
+
+def check(disc, a, b, *, points=None, dense_u=DENSE_U, dense: bool | None = None,
           grid_tol: float = GRID_TOL, dense_tol: float = DENSE_TOL,
           refinements: int = 0) -> Certificate:
     """Check a profile (``a`` (N+1,) in 1/s^2, ``b`` (N,)) against every limit of ``disc``.
@@ -121,37 +192,30 @@ def check(disc, a, b, *, points=None, n_dense: int = N_DENSE, dense: bool | None
     over them; the RBF method uses its solve grid's points). ``dense`` defaults to whether the
     scheme promises the limits between grid points.
     """
-    timing = disc.timing
-    interval, alpha, s_eval, seg_eval = _scheme_points(disc)
-    if points is not None:
-        interval, alpha, s_eval, seg_eval = (x[points] for x in (interval, alpha, s_eval,
-                                                                 seg_eval))
-    a_e = alpha * a[interval] + (1 - alpha) * a[interval + 1]
-    rows = timing.rows_at(s_eval, seg_eval)
-    r_grid = rows.ratios(a_e, b[interval])
+    (rows, r_grid, s_eval), found = _examine(disc, a, b, points, dense, dense_u)
     worst_grid, name, s_w = _worst(r_grid, rows.names, s_eval)
-    worst_dense = None
-    if dense if dense is not None else disc.scheme in DENSE_SCHEMES:
-        k, _, s, seg, a_d, b_d = dense_samples(disc.grid, a, b, n_dense)
-        rows_d = timing.rows_at(s, seg)
+    worst_dense, n_points = None, 0
+    if found is not None:
+        k, u, s, rows_d, a_d, b_d, n_coarse = found
         worst_dense, name_d, s_d = _worst(rows_d.ratios(a_d, b_d), rows_d.names, s)
+        n_points = len(dense_u) + (N_DENSE * n_coarse) / max(disc.n_intervals, 1)
         if worst_dense > worst_grid:
             name, s_w = name_d, s_d
     ok = worst_grid <= 1 + grid_tol and (worst_dense is None or worst_dense <= 1 + dense_tol)
     return Certificate(ok=bool(ok), worst_grid=worst_grid, worst_dense=worst_dense,
                        worst_name=name, worst_s=s_w, grid_tol=grid_tol, dense_tol=dense_tol,
-                       n_dense=int(n_dense), refinements=refinements)
+                       dense_points=n_points, refinements=refinements)
 
 
-def dense_rows(disc, a, b, n_dense: int = N_DENSE, threshold: float = 1e-4):
-    """The rows at the dense points where some limit's use exceeds ``1 + threshold``.
+def dense_rows(disc, a, b, dense_u=DENSE_U, threshold: float = 1e-4):
+    """The rows at the examined dense points where some limit's use exceeds ``1 + threshold``.
 
     Returns ``(rows, bounds)`` for :meth:`Discretization.with_rows` and
     :meth:`Discretization.with_bounds` (second- and first-order limits), or None if no
     dense point is over.
     """
-    k, u, s, seg, a_d, b_d = dense_samples(disc.grid, a, b, n_dense)
-    rows = disc.timing.rows_at(s, seg)
+    _, found = _examine(disc, a, b, None, True, dense_u)
+    k, u, _, rows, a_d, b_d, _ = found
     over = (rows.ratios(a_d, b_d) > 1 + threshold).any(axis=1)
     if not over.any():
         return None
@@ -171,5 +235,5 @@ def dense_rows(disc, a, b, n_dense: int = N_DENSE, threshold: float = 1e-4):
     return new_rows, new_bounds
 
 
-__all__ = ["Certificate", "DENSE_TOL", "GRID_TOL", "N_DENSE", "check", "dense_rows",
+__all__ = ["Certificate", "DENSE_TOL", "DENSE_U", "GRID_TOL", "N_DENSE", "check", "dense_rows",
            "dense_samples"]

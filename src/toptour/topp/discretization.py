@@ -90,6 +90,9 @@ class Discretization:
         (:func:`toptour.topp.scaling.typical_a`).
     extra_rows : int
         Rows added by the certificate at dense points (0 for a plain discretization).
+    scheme_rows : RowSet or None
+        The physical rows at the scheme's evaluation points (for ``"hull"`` the ends, then the
+        midpoints), as the certificate reads them; None where not kept.
     """
 
     timing: object
@@ -112,6 +115,7 @@ class Discretization:
     bound_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
     scale: float = 1.0
     extra_rows: int = 0
+    scheme_rows: RowSet | None = field(default=None, repr=False)
 
     @property
     def n_intervals(self) -> int:
@@ -233,6 +237,7 @@ def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
         s_eval = np.concatenate([s_eval, 0.5 * (grid.s[:-1] + grid.s[1:])])
         seg_eval = np.concatenate([seg_eval, grid.segment])
     rows = timing.limits.rows(PathData(timing.path, timing.robot, s_eval, seg_eval))
+    all_rows = rows
     scale = typical_a(rows)
     first = rows.orders == FIRST_ORDER
     bound_parts = []
@@ -279,7 +284,8 @@ def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
         timing=timing, grid=grid, scheme=scheme, interval=interval, P=P, Q=Q, lo=lo, hi=hi,
         names=rows.names, families=rows.families, fixed_index=fidx, fixed_value=fval,
         fixed_names=fnames, infeasible=infeasible, bound_interval=bounds[0],
-        bound_P=bounds[1], bound_Q=bounds[2], bound_hi=bounds[3], scale=scale)
+        bound_P=bounds[1], bound_Q=bounds[2], bound_hi=bounds[3], scale=scale,
+        scheme_rows=all_rows)
 
 
 def bare_discretization(timing, grid: Grid, scheme: str) -> Discretization:
