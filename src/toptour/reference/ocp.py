@@ -18,24 +18,38 @@ like for like; joint position limits are not part of the inner problem and are o
 Transcription (direct, multiple phases): each phase (point P_i to P_{i+1}) has ``M`` equal
 intervals of length ``h_i = (t_{i+1} - t_i) / M``, its duration a decision variable. States
 (q, qd) at every node; the control is the joint acceleration, integrated exactly (a double
-integrator, no integration error):
+integrator: no integration error, and q(t_i) = P_i are simple bounds):
 
 ``scheme="constant"`` (default)
     qdd constant on each interval; ``q_{k+1} = q_k + h qd_k + h^2 u_k / 2``,
-    ``qd_{k+1} = qd_k + h u_k``. Torque limits at both ends of every interval (with that
-    interval's qdd), so a torque jump, as in a bang-bang solution, costs nothing at a node.
-    Joint speed and acceleration limits hold exactly between nodes (qd is linear, qdd
-    constant); tool speed is limited at the nodes.
+    ``qd_{k+1} = qd_k + h u_k``. Torque and tool speed bounded at ``n_check`` evenly spaced
+    points of every interval (default 3: both ends and the middle), each with that interval's
+    qdd, so a torque jump, as in a bang-bang solution, costs nothing at a node. Joint speed
+    and acceleration limits hold exactly between nodes (qd is linear, qdd constant).
 ``scheme="linear"``
-    qdd continuous and piecewise linear (node values); q is cubic between nodes. Torque
-    limits at nodes and interval midpoints.
+    qdd continuous and piecewise linear (node values); q is cubic between nodes. Torque and
+    tool speed at the ``n_check`` points, joint speed exactly (a Bernstein bound on the
+    quadratic qd).
 
-The torque ``ID(q, qd, qdd)`` between nodes is not bounded by either scheme; it is measured by
-:meth:`OcpResult.limit_ratios` on a dense resampling of the exact trajectory with the robot's
-own numeric inverse dynamics. IPOPT (through ``casadi.nlpsol``, exact Hessians, MUMPS) solves
-the nonlinear program from a warm start: toptour's own solution along the Hermite path, which
-is a feasible point of the continuous problem, so the OCP's (local) optimum is at most
-toptour's time up to discretization error.
+Measured (``validation/ocp_reference.md``): on the paper's arm T converges at first order in
+M for "constant" and at second order for "linear"; "linear" is the more accurate at equal M
+there, but on the six-axis arm it lets the light wrist joint chatter (qdd alternating at its
+torque limit between nodes), needs 2-4 x the iterations and exceeds the tool speed between
+its check points by 1-2 %; "constant" with 3 check points stays within 0.25 % of every limit
+on both robots at M >= 10, so it is the default, and :func:`free_path_bound` extrapolates.
+With 2 check points (the interval ends only) the torque between them reached 0.9 % above the
+limit on the six-axis arm at M = 20.
+
+Limits between the check points are not enforced; :meth:`OcpResult.limit_ratios` measures them
+on a dense resampling of the exact trajectory with the robot's own numeric inverse dynamics.
+IPOPT (``casadi.nlpsol``, exact Hessians assembled interval by interval, MUMPS) solves the
+program from a warm start: toptour's own solution along the Hermite path, a feasible point of
+the continuous problem, so the OCP's (local) optimum is at most toptour's time up to
+discretization error. The program is not convex (the dynamics, and the knot speed equalities
+``|J qd| = v`` with free direction): with prescribed knot speeds, starting a fine grid directly
+from the Hermite solution found different local optima, and once a false "infeasible";
+:func:`free_path_bound` therefore refines from a coarse grid, each resolution warm-started
+from the previous one.
 
 Needs CasADi (``pip install 'casadi>=3.6'``, the extra ``[ocp]``).
 """
