@@ -31,14 +31,14 @@ integrator: no integration error, and q(t_i) = P_i are simple bounds):
     tool speed at the ``n_check`` points, joint speed exactly (a Bernstein bound on the
     quadratic qd).
 
-Measured (``validation/ocp_reference.md``): on the paper's arm T converges at first order in
-M for "constant" and at second order for "linear"; "linear" is the more accurate at equal M
-there, but on the six-axis arm it lets the light wrist joint chatter (qdd alternating at its
-torque limit between nodes), needs 2-4 x the iterations and exceeds the tool speed between
-its check points by 1-2 %; "constant" with 3 check points stays within 0.25 % of every limit
-on both robots at M >= 10, so it is the default, and :func:`free_path_bound` extrapolates.
-With 2 check points (the interval ends only) the torque between them reached 0.9 % above the
-limit on the six-axis arm at M = 20.
+Measured (``validation/ocp_reference.md``, "Transcription schemes"): on the paper's arm T
+converges at first order in M for "constant" and at second order for "linear", so "linear" is
+the more accurate at equal M there; but its torque between check points exceeds the limit by
+0.4-1.4 % on that arm, and on the six-axis arm its qdd oscillates from node to node and the
+tool speed exceeds its limit between check points by 1-2 %. "constant" with 3 check points
+stays within 0.25 % of every limit on both robots at M >= 10, so it is the default, and
+:func:`free_path_bound` extrapolates (observed orders 0.9-1.5). With 2 check points (the
+interval ends only) the torque between them exceeded the limit by up to 1.2 %.
 
 Limits between the check points are not enforced; :meth:`OcpResult.limit_ratios` measures them
 on a dense resampling of the exact trajectory with the robot's own numeric inverse dynamics.
