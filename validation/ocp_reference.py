@@ -180,10 +180,14 @@ def figure_convergence(cases, path: Path) -> None:
     for i, c in enumerate(cases):
         M = np.array(c["ocp"]["resolutions"], dtype=float)
         T = np.array(c["ocp"]["durations"])
-        ref = c["two_resolutions"]["extrapolated"]
-        ax.loglog(M, np.abs(T - ref), "o-", color=f"C{i}", label=c["name"])
+        tr = c["two_resolutions"]
+        ref = tr["extrapolated_observed_order"]
+        if not np.isfinite(ref):
+            ref = tr["extrapolated"]
+        ax.loglog(M, np.abs(T - ref), "o-", color=f"C{i}",
+                  label=f"{c['name']} (p = {c['ocp']['observed_order']:.2f})")
     ax.set_xlabel("intervals per phase M")
-    ax.set_ylabel("|T(M) - T extrapolated| (s)")
+    ax.set_ylabel("T(M) - T extrapolated with the observed order p (s)")
     ax.set_title("OCP discretization error (constant qdd, 3 check points)")
     ax.legend(fontsize=8)
     fig.savefig(path)
