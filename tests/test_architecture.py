@@ -21,7 +21,7 @@ LAYERS = [
     ("toptour.constraints",),
     ("toptour.topp",),
     ("toptour.tour",),
-    ("toptour.examples",),
+    ("toptour.examples", "toptour.reference"),
     ("toptour.io",),
     ("toptour.cli", "toptour.__main__", "toptour"),
 ]

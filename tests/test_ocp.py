@@ -10,7 +10,7 @@ import pytest
 from conftest import DoubleIntegrator
 
 import toptour
-from toptour import PlanarTwoLink, ProblemError, Robot, SolverError, TraversalProblem
+from toptour import PlanarTwoLink, ProblemError, Robot, SolverError, TraversalProblem, UrdfRobot
 
 casadi = pytest.importorskip("casadi")
 from toptour.reference import (  # noqa: E402 - after the skip
@@ -109,9 +109,9 @@ def test_urdf_rnea_matches_pinocchio(which):
     if which == "six_axis":
         robot = toptour.examples.six_axis_robot()
     elif which == "planar_2r":
-        robot = Robot.from_urdf(PLANAR_URDF, tool_frame="tool")
+        robot = UrdfRobot.from_urdf(PLANAR_URDF, tool_frame="tool")
     else:
-        robot = Robot.from_urdf(MIXED_URDF, tool_frame="tip", gravity=[0.5, -1.0, -9.0])
+        robot = UrdfRobot.from_urdf(MIXED_URDF, tool_frame="tip", gravity=[0.5, -1.0, -9.0])
     _, q, qd, qdd, tau, p, v = _check_symbolic(robot, np.random.default_rng(3))
     qp = robot.to_pinocchio(q).T  # (K, nq): cos, sin for continuous joints
     ref = np.array([pin.rnea(robot.model, robot.data, qp[k], qd[k], qdd[k])
@@ -269,7 +269,7 @@ def test_structured_derivatives_equal_casadis():
 def test_urdf_arm_gives_the_planar_arms_time(paper):
     """Two independent dynamics (closed form, RNEA from URDF) in the same program."""
     pytest.importorskip("pinocchio")
-    urdf = Robot.from_urdf(PLANAR_URDF, tool_frame="tool")
+    urdf = UrdfRobot.from_urdf(PLANAR_URDF, tool_frame="tool")
     pts = paper.points[[1, 2, 6, 7, 0]]
     a = free_path_ocp(TraversalProblem(urdf, pts, velocity_limit=np.inf), range(5), 8)
     b = free_path_ocp(TraversalProblem(paper.robot, pts, torque_limit=140.0), range(5), 8)

@@ -304,3 +304,28 @@ def test_wrap_into_limits_keeps_the_angle_and_picks_the_nearest(arm):
         alt = out + shift
         valid = (alt >= lo) & (alt <= hi)
         assert np.all(np.abs(alt - center)[valid] >= np.abs(out - center)[valid] - 1e-12)
+
+
+ONE_JOINT = """<robot name="pendulum">
+  <link name="base"/>
+  <link name="arm">
+    <inertial><origin xyz="0.5 0 0"/><mass value="2.0"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+  </link>
+  <joint name="j" type="revolute"><parent link="base"/><child link="arm"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="50" velocity="5"/></joint>
+</robot>"""
+
+
+def test_one_joint_urdf_gives_column_arrays_and_solves():
+    """pinocchio's batched RNEA returns a flat array for one joint; toptour's must be (K, 1)."""
+    robot = UrdfRobot.from_urdf(ONE_JOINT, tool_frame="arm")
+    q = np.linspace(-1, 1, 7)[:, None]
+    tau = robot.inverse_dynamics(q, np.ones_like(q), np.ones_like(q))
+    assert tau.shape == (7, 1)
+    # gravity along -z, axis z: the torque is the inertia about the joint times qdd
+    inertia = 0.01 + 2.0 * 0.5**2
+    np.testing.assert_allclose(tau[:, 0], inertia * 1.0, rtol=1e-12)
+    prob = TraversalProblem(robot, [[0.0], [1.0], [0.4]])
+    r = prob.evaluate([0, 1, 2], n_grid=30)
+    assert r.status == "optimal" and r.limit_ratios()["worst"] <= 1.005

@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 
 import toptour
-from toptour.path import HermitePath
+from toptour.model.path import HermitePath
 from toptour.reference import free_path_bound, free_path_ocp
-from toptour.timing import TimingProblem
+from toptour.topp.timing import TimingProblem
 
 HERE = Path(__file__).resolve().parent
 REST_ORDER = [1, 2, 6, 7, 0, 3, 5, 8, 10, 9, 4]

@@ -328,7 +328,7 @@ class UrdfRobot(Robot):
         if self._pool is not None and q.shape[0] > 1:
             tau = pin.rneaInParallel(self.n_threads, self._pool, qp,
                                      np.ascontiguousarray(qd.T), np.ascontiguousarray(qdd.T))
-            return np.asarray(tau).T
+            return np.asarray(tau).T.reshape(q.shape)  # (K,) for one joint: make it (K, 1)
         model, data = self.model, self.data
         qpt = np.ascontiguousarray(qp.T)
         return np.array([pin.rnea(model, data, qpt[k], qd[k], qdd[k])

@@ -3,9 +3,9 @@
 The free-path optimal control problem needs the robot's dynamics as expressions that CasADi can
 differentiate twice (IPOPT with exact Hessians). :func:`symbolic_robot` builds them:
 
-* :class:`~toptour.robots.PlanarTwoLink`: the closed form of ``robots/planar.py``, both the
+* :class:`~toptour.model.PlanarTwoLink`: the closed form of ``model/planar.py``, both the
   ``"textbook"`` and the paper-as-printed (``"paper"``) model;
-* :class:`~toptour.robots.UrdfRobot`: the recursive Newton-Euler algorithm written out from the
+* :class:`~toptour.model.UrdfRobot`: the recursive Newton-Euler algorithm written out from the
   pinocchio model's data (joint placements, joint axes, ``model.inertias``, ``model.gravity``),
   because the PyPI ``pin`` build has no ``pinocchio.casadi``; the tool position follows the
   kinematic chain to the tool frame;
@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ProblemError, SolverError
+from ..model.planar import PlanarTwoLink
 
 
 def casadi_module():
@@ -69,7 +70,7 @@ def _finish(ca, n: int, tau_expr, p_expr, q, qd, qdd) -> SymbolicRobot:
 
 
 def planar_two_link(robot) -> SymbolicRobot:
-    """The two-link arm's closed form (both models of :class:`~toptour.robots.PlanarTwoLink`)."""
+    """The two-link arm's closed form (both models of :class:`~toptour.model.PlanarTwoLink`)."""
     ca = casadi_module()
     q, qd, qdd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("qdd", 2)
     l1, l2, m1, m2, g = robot.l1, robot.l2, robot.m1, robot.m2, robot.g
@@ -103,7 +104,7 @@ def _rot(ca, axis: np.ndarray, angle):
 
 def _urdf_joints(model):
     """Per pinocchio joint j >= 1: kind "R"/"P", unit axis (3,) in the joint frame, velocity
-    index; 1-DoF joints only (the joints :class:`~toptour.robots.UrdfRobot` accepts)."""
+    index; 1-DoF joints only (the joints :class:`~toptour.model.UrdfRobot` accepts)."""
     out = [None]
     for j in range(1, model.njoints):
         joint = model.joints[j]
@@ -125,7 +126,7 @@ def _urdf_joints(model):
 
 
 def urdf_rnea(robot) -> SymbolicRobot:
-    """RNEA of a :class:`~toptour.robots.UrdfRobot`, written from its pinocchio model.
+    """RNEA of a :class:`~toptour.model.UrdfRobot`, written from its pinocchio model.
 
     Conventions as pinocchio's: each body's quantities in its joint frame; the base
     acceleration is ``-model.gravity``; ``liMi = jointPlacement * joint motion``; the spatial
@@ -234,8 +235,6 @@ def symbolic_robot(robot) -> SymbolicRobot:
     ProblemError
         No symbolic model is known for the robot's type.
     """
-    from ..robots.planar import PlanarTwoLink
-
     casadi_module()
     for cls in type(robot).__mro__:
         if cls in _BUILDERS:

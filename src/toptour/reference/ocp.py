@@ -62,8 +62,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ProblemError
-from ..problem import TraversalProblem, check_order
-from ..result import Parameterization, Trajectory
+from ..topp.result import Parameterization, Trajectory
+from ..tour.problem import TraversalProblem, check_order
 from .casadi_dynamics import casadi_module, symbolic_robot
 
 #: qdd parameterizations (see the module docstring)
@@ -240,10 +240,10 @@ class OcpResult:
         if lim.torque is not None:
             out["torque"] = _two_sided_ratio(tr.tau, *lim.torque)
         if lim.velocity is not None:
-            out["velocity"] = _two_sided_ratio(tr.qd, -lim.velocity, lim.velocity)
+            out["velocity"] = _two_sided_ratio(tr.qd, *lim.velocity)
         if lim.acceleration is not None:
             out["acceleration"] = _two_sided_ratio(tr.qdd, *lim.acceleration)
-        if lim.needs_tool_jacobian:
+        if lim.tool_speed is not None:
             out["tool_speed"] = float(np.max(tr.tool_speed) / lim.tool_speed)
         out["worst"] = max(out.values()) if out else 0.0
         return out
@@ -350,9 +350,10 @@ def _limit_key(lim) -> tuple:
     def b(x):
         return None if x is None else np.asarray(x, dtype=float).tobytes()
 
-    return (b(None if lim.torque is None else np.stack(lim.torque)), b(lim.velocity),
+    return (b(None if lim.torque is None else np.stack(lim.torque)),
+            b(None if lim.velocity is None else np.stack(lim.velocity)),
             b(None if lim.acceleration is None else np.stack(lim.acceleration)),
-            lim.tool_speed if lim.needs_tool_jacobian else None)
+            lim.tool_speed if lim.tool_speed is not None else None)
 
 
 #: interval models by (robot, limits, scheme, n_check, jit): compiled code is reused across
@@ -378,8 +379,8 @@ def _interval_model(ca, robot, sym, lim, scheme: str, n_check: int, jit: bool) -
         t_scale = np.maximum(np.where(np.isfinite(tlo), np.abs(tlo), 0.0),
                              np.where(np.isfinite(thi), np.abs(thi), 0.0))[t_rows]
         t_scale = np.where(t_scale > 0, t_scale, 1.0)
-    vmax = float(lim.tool_speed) if lim.needs_tool_jacobian else None
-    vel = None if lim.velocity is None else np.asarray(lim.velocity, dtype=float)
+    vmax = float(lim.tool_speed) if lim.tool_speed is not None else None
+    vel = None if lim.velocity is None else np.asarray(lim.velocity, dtype=float)  # (2, n)
     cs = np.linspace(0.0, 1.0, n_check)
     n_blocks = 6 if scheme == "linear" else 5
     L = n_blocks * n + 1
@@ -431,7 +432,8 @@ def _interval_model(ca, robot, sym, lim, scheme: str, n_check: int, jit: bool) -
     if vel is not None and scheme == "linear":
         # qd is quadratic on the interval, with Bernstein coefficients v0, v0 + ua h / 2, v1:
         # bounding the middle one (the ends are bounded as variables) bounds qd everywhere
-        row((v0 + 0.5 * h * ua) / ca.DM(vel), -1.0, 1.0)
+        vs = np.maximum(np.abs(vel[0]), np.abs(vel[1]))  # (n,) scale of each joint's limit
+        row((v0 + 0.5 * h * ua) / ca.DM(vs), vel[0] / vs, vel[1] / vs)
     g = ca.vertcat(*rows)
     lam = ca.SX.sym("lam", g.shape[0])
     Jy = ca.jacobian(g, y)
@@ -525,8 +527,8 @@ def free_path_ocp(prob: TraversalProblem, order, n_per_phase: int = 20, *, confi
     Parameters
     ----------
     prob : TraversalProblem
-        Robot (with symbolic dynamics: :class:`~toptour.robots.PlanarTwoLink`,
-        :class:`~toptour.robots.UrdfRobot`, or registered), points, limits, boundary and knot
+        Robot (with symbolic dynamics: :class:`~toptour.model.PlanarTwoLink`,
+        :class:`~toptour.model.UrdfRobot`, or registered), points, limits, boundary and knot
         speeds (m/s).
     order : sequence of int (n_c,)
         Visiting order, a permutation of ``0 .. n_c - 1``.
@@ -655,7 +657,7 @@ def free_path_ocp(prob: TraversalProblem, order, n_per_phase: int = 20, *, confi
             sc_ = np.where(sc_ > 0, sc_, 1.0)
             add(sym.inverse_dynamics(qK, vK, Um[:, -1])[rows.tolist()] / ca.DM(sc_),
                 tlo[rows] / sc_, thi[rows] / sc_)
-    if lim.needs_tool_jacobian:
+    if lim.tool_speed is not None:
         add(ca.sumsqr(sym.tool_velocity(qK, vK)) / float(lim.tool_speed) ** 2, -np.inf, 1.0)
     # prescribed non-zero speeds at the points, |J qd| = v (zero speeds: qd = 0 by bounds)
     for i in np.flatnonzero(np.isfinite(target) & (np.nan_to_num(target) > 0)):
@@ -678,8 +680,8 @@ def free_path_ocp(prob: TraversalProblem, order, n_per_phase: int = 20, *, confi
     lbX[:, ::M] = ubX[:, ::M] = points.T
     lbV, ubV = np.full((n, K), -inf), np.full((n, K), inf)
     if lim.velocity is not None:
-        vel = np.asarray(lim.velocity, dtype=float)[:, None]
-        lbV, ubV = np.broadcast_to(-vel, (n, K)).copy(), np.broadcast_to(vel, (n, K)).copy()
+        vlo, vhi = (np.asarray(v, dtype=float)[:, None] for v in lim.velocity)
+        lbV, ubV = np.broadcast_to(vlo, (n, K)).copy(), np.broadcast_to(vhi, (n, K)).copy()
     for i in np.flatnonzero(target == 0):
         lbV[:, i * M] = ubV[:, i * M] = 0.0
     lbU, ubU = np.full((n, n_u), -inf), np.full((n, n_u), inf)
