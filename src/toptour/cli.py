@@ -192,16 +192,11 @@ def _out_dir(path) -> Path:
     return out
 
 
-def cmd_solve(args) -> int:
-    from . import __version__
-    from .io.plot import save_paper_figures
-    from .io.problem_file import load_problem
-    from .io.store import ResultStore, StoreCache
-    from .tour import search
+def _search_settings(args, pf):
+    """(problem file with the command line's overrides, method, seed, searcher options)."""
     from .tour.searchers import get as get_searcher
     from .tour.searchers.base import BUDGET_OPTIONS
 
-    pf = load_problem(args.file)
     inner = dict(pf.inner)
     if args.n_grid is not None:
         inner["n_grid"] = args.n_grid
@@ -215,26 +210,16 @@ def cmd_solve(args) -> int:
         get_searcher(method).make_options(options)
     except ProblemError as exc:
         raise ProblemError(f"{pf.source}: [search.options] {exc}") from None
-    out = _out_dir(args.out or Path("out") / Path(args.file).stem)
-    store = ResultStore(args.store) if args.store else None
-    cache = None
-    if store is not None:
-        cache = StoreCache(store, f"{pf.problem_key()}:search")
-    try:
-        res = search(pf.problem, method=method, seed=seed, n_grid=inner["n_grid"],
-                     scheme=inner["scheme"], inner=inner["method"], workers=args.workers,
-                     progress=False if args.quiet else None, cache=cache, options=options)
-    finally:
-        if store is not None:
-            store.close()
-    record = {"toptour": __version__, "problem_file": str(args.file),
-              "problem_key": pf.problem_key(), "problem_toml": pf.text,
-              "inner": inner, "search": res.to_dict(),
-              "from_store": 0 if cache is None else cache.loaded}
+    return pf, method, seed, options
+
+
+def _write_solve_outputs(args, pf, res, out, record) -> list[Path]:
+    """trajectory.csv, the figures and result.json; returns the files written."""
+    from .io.plot import save_paper_figures
+
     files = []
     if res.result is not None:
-        record["tool_path_length"] = pf.problem.timing(res.order, configs=res.configs) \
-            .tool_path_length()
+        record["tool_path_length"] = res.result.timing.tool_path_length()
         traj = res.result.sample(args.dt)
         write_trajectory(out / "trajectory.csv", traj)
         files.append(out / "trajectory.csv")
@@ -249,27 +234,56 @@ def cmd_solve(args) -> int:
         (out / "result.json").write_text(json.dumps(plain(record), indent=1) + "\n")
     except OSError as exc:
         raise ProblemError(f"{out / 'result.json'}: cannot write: {exc.strerror}") from None
-    files.insert(0, out / "result.json")
+    return [out / "result.json", *files]
+
+
+def _print_solve(res, record, files, out) -> None:
+    if res.result is None:
+        print(f"no feasible order: {res.extra.get('message', '')}; reasons: "
+              f"{res.infeasible_reasons}")
+    else:
+        proven = {"optimal": "proven optimal for the discretized problem",
+                  "feasible": "best found (not proven optimal)"}[res.status]
+        conf = f"  configurations {res.configs}" if res.configs is not None else ""
+        print(f"best order {res.order}{conf}")
+        print(f"T = {res.duration:.6f} s ({proven}), tool path "
+              f"{record['tool_path_length']:.4f} m")
+    print(f"{res.n_evaluations} evaluations ({res.n_distinct} solved, "
+          f"{res.n_cache_hits} from the cache, {record['from_store']} loaded from the "
+          f"store), {res.wall_time:.1f} s, method {res.method}")
+    print(f"wrote {len(files)} files to {out}/")
+
+
+def cmd_solve(args) -> int:
+    from . import __version__
+    from .io.problem_file import load_problem
+    from .io.store import ResultStore, StoreCache
+    from .tour import search
+
+    pf, method, seed, options = _search_settings(args, load_problem(args.file))
+    inner = pf.inner
+    out = _out_dir(args.out or Path("out") / Path(args.file).stem)
+    store = ResultStore(args.store) if args.store else None
+    cache = None if store is None else StoreCache(store, f"{pf.problem_key()}:search")
+    try:
+        res = search(pf.problem, method=method, seed=seed, n_grid=inner["n_grid"],
+                     scheme=inner["scheme"], inner=inner["method"], workers=args.workers,
+                     progress=False if args.quiet else None, cache=cache, options=options)
+    finally:
+        if store is not None:
+            store.close()
+    record = {"toptour": __version__, "problem_file": str(args.file),
+              "problem_key": pf.problem_key(), "problem_toml": pf.text,
+              "inner": inner, "search": res.to_dict(),
+              "from_store": 0 if cache is None else cache.loaded}
+    files = _write_solve_outputs(args, pf, res, out, record)
     if args.json:
         summary = dict(record["search"])
         summary.update({"tool_path_length": record.get("tool_path_length"),
                         "files": [str(f) for f in files]})
         print(json.dumps(plain(summary)))
     else:
-        if res.result is None:
-            print(f"no feasible order: {res.extra.get('message', '')}; reasons: "
-                  f"{res.infeasible_reasons}")
-        else:
-            proven = {"optimal": "proven optimal for the discretized problem",
-                      "feasible": "best found (not proven optimal)"}[res.status]
-            conf = f"  configurations {res.configs}" if res.configs is not None else ""
-            print(f"best order {res.order}{conf}")
-            print(f"T = {res.duration:.6f} s ({proven}), tool path "
-                  f"{record['tool_path_length']:.4f} m")
-        print(f"{res.n_evaluations} evaluations ({res.n_distinct} solved, "
-              f"{res.n_cache_hits} from the cache, {record['from_store']} loaded from the "
-              f"store), {res.wall_time:.1f} s, method {res.method}")
-        print(f"wrote {len(files)} files to {out}/")
+        _print_solve(res, record, files, out)
     return EXIT_OK if res.result is not None else EXIT_FAIL
 
 
