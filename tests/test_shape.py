@@ -20,7 +20,25 @@ ORDER_KS = [4, 3, 5, 9, 10, 8, 0, 7, 1, 2, 6]
 ORDER_INFEASIBLE = [4, 6, 7, 2, 0, 3, 5, 10, 9, 8, 1]
 
 
-def _check_gradient(obj, x, n_check=8, rel=1e-3, seed=0):
+def fd_check(obj, x, g, j, steps=(1e-3, 3e-4, 1e-4)):
+    """Central difference of re-solved T along variable ``j`` where the active set is stable
+    (one-sided differences agree within 1e-3); None if T has a kink within every step.
+
+    Variables are scaled to order one; much smaller steps drown in the solver's 1e-8
+    tolerance (the difference quotient wanders by ~1e-3 relative at h = 1e-5)."""
+    T0 = obj.time(x).value
+    for h in steps:
+        e = np.zeros_like(x)
+        e[j] = h
+        fp = (obj.time(x + e).value - T0) / h
+        fm = (T0 - obj.time(x - e).value) / h
+        fd = 0.5 * (fp + fm)
+        if abs(fp - fm) <= 1e-3 * max(abs(fd), 1e-3 * np.abs(g).max()):
+            return fd
+    return None
+
+
+def _check_gradient(obj, x, n_check=8, rel=1e-3, seed=0, min_stable=None):
     """Dual gradient against central differences of re-solved T at ``x``."""
     trial = obj.time(x)
     assert trial.ok
@@ -29,20 +47,17 @@ def _check_gradient(obj, x, n_check=8, rel=1e-3, seed=0):
     big = np.argsort(-np.abs(g))[:n_check // 2]
     idx = np.unique(np.concatenate([big, rng.choice(x.size, n_check // 2, replace=False)]))
     scale = np.abs(g).max()
+    stable = 0
     for j in idx:
-        # variables are scaled to order one; a smaller step drowns in the solver's 1e-8
-        # tolerance (measured: the difference quotient wanders by 1e-3 at h = 1e-5)
-        h = 1e-3
-        f = []
-        for sign in (1, -1):
-            xx = x.copy()
-            xx[j] += sign * h
-            f.append(obj.time(xx).value)
-        fd = (f[0] - f[1]) / (2 * h)
-        if abs(fd) < 1e-2 * scale:  # too small to test relatively at this step
+        fd = fd_check(obj, x, g, j)
+        if fd is None:
+            continue
+        stable += 1
+        if abs(fd) < 1e-2 * scale:  # too small to test relatively
             assert abs(g[j] - fd) < 1e-4 * scale
         else:
             assert abs(g[j] - fd) <= rel * abs(fd), (j, g[j], fd)
+    assert stable >= (min_stable if min_stable is not None else len(idx) - 2)
 
 
 @pytest.mark.parametrize("family", ["cubic", "quintic", "quintic-c2", "magnitude"])
