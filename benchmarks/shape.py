@@ -45,15 +45,21 @@ def _timed(fn, *a, **k):
 
 
 def _check_2n(res, n_grid):
-    """T of the returned path on the package's own grid with 2N intervals (an independent
-    discretization: a shape that only fits its own grid would show here)."""
-    r = res.discretization.timing.solve(n_grid=2 * n_grid)
+    """T of the returned path on a grid twice as fine (every interval halved), solved by the
+    package's ``solve_convex``: a shape that only fits its own grid would show here."""
+    from toptour.path import Grid
+    from toptour.topp.convex import solve_convex
+
+    g = res.discretization.grid
+    s = np.sort(np.concatenate([g.s, 0.5 * (g.s[:-1] + g.s[1:])]))
+    fine = Grid(s=s, segment=np.repeat(g.segment, 2), knot_index=2 * g.knot_index)
+    r = solve_convex(res.discretization.timing.discretize_on(fine, res.scheme))
     return r.duration if r.success else float("inf")
 
 
 def families(args):
     print(f"{'case':5} {'family':12} {'budget':>8} {'T (s)':>8} {'vs paper':>9} {'its':>4} "
-          f"{'solves':>6} {'wall':>6} {'cpu':>6} {'worst':>7} {'T(2N)':>8}")
+          f"{'solves':>6} {'wall':>6} {'cpu':>6} {'worst':>7} {'T fine':>8}")
     for case, (ks, order) in CASES.items():
         prob = toptour.paper_example(knot_speed=ks)
         T0 = prob.evaluate(order).duration
@@ -271,43 +277,80 @@ def six_axis(args):
               flush=True)
 
 
+def _shape_all(prob, orders_, args):
+    """(T after ``--cheap-iter`` steps, T at the full budget) of each order."""
+    out = []
+    for order in orders_:
+        cheap = optimize_shape(prob, order, family=args.family, max_iter=args.cheap_iter,
+                               n_grid=args.n_grid)
+        full = optimize_shape(prob, order, family=args.family, time_limit=args.time_limit,
+                              max_iter=10_000, n_grid=args.n_grid)
+        out.append((cheap.duration, full.duration))
+    return out
+
+
+def _rank_table(rows, label):
+    """rows: (fixed T, cheap shaped T, shaped T, order), ranked by fixed T."""
+    from scipy.stats import spearmanr
+
+    print(f"{'rank':>5} {'fixed T':>8} {'cheap T':>8} {'shaped T':>9} order")
+    for rank, (tf, tc, ts, order) in sorted(enumerate(rows, 1), key=lambda r: r[1][2]):
+        print(f"{rank:5d} {tf:8.4f} {tc:8.4f} {ts:9.4f} {order}")
+    best = min(r[2] for r in rows)
+    print(f"k ({label}): best shaped T among the k best fixed-shape orders")
+    for k in (1, 2, 3, 5, 10, 20, 50):
+        if k <= len(rows):
+            bk = min(r[2] for r in rows[:k])
+            print(f"  k = {k:3d}: {bk:.4f} s ({100 * (bk / best - 1):+.2f}% vs pool best)")
+    finite = [r for r in rows if np.isfinite(r[0])]
+    if len(finite) > 2:
+        print(f"Spearman rank correlation with the shaped T: fixed T "
+              f"{spearmanr([r[0] for r in finite], [r[2] for r in finite])[0]:.2f}, cheap "
+              f"shaped T ({len(finite)} orders) "
+              f"{spearmanr([r[1] for r in finite], [r[2] for r in finite])[0]:.2f}")
+
+
 def orders(args):
     """Rank by fixed-shape T, refine the best k: which k finds the best shaped order?"""
-    for ks in (None, 2.0):
-        prob = toptour.paper_example(knot_speed=ks)
-        cache: dict = {}
-        res, wall, _ = _timed(toptour.search, prob, method="exact", cache=cache,
-                              workers=args.workers)
-        print(f"\nknot speed {ks}: exact search {wall:.1f} s, best fixed-shape order "
-              f"{res.order} T = {res.duration:.4f} s ({res.status}); "
-              f"{len(cache)} orders evaluated")
-        pool = sorted(((v[0], list(k)) for k, v in cache.items() if np.isfinite(v[0])))
-        pool = pool[:args.top]
-        rng = np.random.default_rng(args.seed)
-        extra = [[int(i) for i in rng.permutation(prob.n_points)] for _ in range(args.random)]
-        rows = []
-        for rank, (T_fixed, order) in enumerate(pool, 1):
-            r = optimize_shape(prob, order, family=args.family, time_limit=args.time_limit,
-                               max_iter=10_000, n_grid=args.n_grid)
-            rows.append((rank, T_fixed, r.duration, order))
-        for order in extra:
-            T_fixed = prob.evaluate(order).duration
-            r = optimize_shape(prob, order, family=args.family, time_limit=args.time_limit,
-                               max_iter=10_000, n_grid=args.n_grid)
-            rows.append((None, T_fixed, r.duration, order))
-        print(f"{'rank':>5} {'fixed T':>8} {'shaped T':>9} order")
-        for rank, tf, ts, order in sorted(rows, key=lambda r: r[2]):
-            print(f"{rank if rank else 'rand':>5} {tf:8.4f} {ts:9.4f} {order}")
-        ranked = [r for r in rows if r[0] is not None]
-        best = min(r[2] for r in ranked)
-        print("k: best shaped T among the k best fixed-shape orders")
-        for k in (1, 2, 3, 5, 10, 20, len(ranked)):
-            if k <= len(ranked):
-                bk = min(r[2] for r in ranked[:k])
-                print(f"  k = {k:3d}: {bk:.4f} s ({100 * (bk / best - 1):+.2f}% vs pool best)")
-        rand = [r[2] for r in rows if r[0] is None]
-        if rand:
-            print(f"random orders: shaped T median {np.median(rand):.4f}, best {min(rand):.4f}")
+    # rest to rest: the orders the exact branch and bound evaluated (least lower bounds)
+    prob = toptour.paper_example()
+    cache: dict = {}
+    res, wall, _ = _timed(toptour.search, prob, method="exact", cache=cache,
+                          workers=args.workers)
+    print(f"rest to rest: exact search {wall:.1f} s, best fixed-shape order {res.order} "
+          f"T = {res.duration:.4f} s ({res.status}); {len(cache)} orders evaluated")
+    pool = sorted((v[0], list(k)) for k, v in cache.items() if np.isfinite(v[0]))[:args.top]
+    shaped = _shape_all(prob, [o for _, o in pool], args)
+    _rank_table([(tf, c, f, o) for (tf, o), (c, f) in zip(pool, shaped, strict=True)],
+                "rest to rest")
+    rng = np.random.default_rng(args.seed)
+    rand = [[int(i) for i in rng.permutation(prob.n_points)] for _ in range(args.random)]
+    rs = _shape_all(prob, rand, args)
+    print(f"{args.random} random orders: fixed T median "
+          f"{np.median([prob.evaluate(o).duration for o in rand]):.4f}, shaped T median "
+          f"{np.median([f for _, f in rs]):.4f}, best {min(f for _, f in rs):.4f}")
+
+    # knot speeds: most orders are infeasible on the paper's path; the GA's feasible ones
+    prob = toptour.paper_example(knot_speed=2.0)
+    cache = {}
+    res, wall, _ = _timed(toptour.search, prob, method="ga", cache=cache, seed=args.seed,
+                          workers=args.workers)
+    feas = sorted((v[0], list(k)) for k, v in cache.items() if np.isfinite(v[0]))
+    print(f"\nknot speeds 2 m/s: GA {wall:.1f} s, {len(cache)} orders evaluated, "
+          f"{len(feas)} feasible on the paper path; best {res.order} T = {res.duration:.4f}")
+    ex = toptour.search(prob, method="exact", workers=args.workers)
+    if list(ex.order) not in [o for _, o in feas]:
+        feas = sorted(feas + [(ex.duration, list(ex.order))])
+    pool = feas[:args.top]
+    shaped = _shape_all(prob, [o for _, o in pool], args)
+    _rank_table([(tf, c, f, o) for (tf, o), (c, f) in zip(pool, shaped, strict=True)],
+                "knot speeds, feasible fixed-shape orders")
+    infeas = [list(k) for k, v in cache.items() if not np.isfinite(v[0])][:args.random]
+    rs = _shape_all(prob, infeas, args)
+    fin = [f for _, f in rs if np.isfinite(f)]
+    print(f"{len(infeas)} orders infeasible on the paper path: {len(fin)} feasible after "
+          f"shaping; shaped T median {np.median(fin) if fin else float('nan'):.4f}, best "
+          f"{min(fin) if fin else float('nan'):.4f}")
 
 
 def main(argv=None):
@@ -324,6 +367,7 @@ def main(argv=None):
     ap.add_argument("--orders", type=int, default=20)
     ap.add_argument("--top", type=int, default=20)
     ap.add_argument("--random", type=int, default=10)
+    ap.add_argument("--cheap-iter", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--skip-budget", action="store_true")

@@ -578,6 +578,25 @@ def solve_step(sol: Solution, lin: Linearization, radius: np.ndarray, prox: floa
     return xi, pred, status
 
 
+def dense_piece_ratios(res: Parameterization, n_dense: int = 16) -> np.ndarray:
+    """Worst limit use on each piece (n_seg,) on the dense resampling of
+    ``Parameterization.limit_ratios`` (``a`` linear in s and ``b`` constant per interval,
+    ``n_dense`` points per interval, the path on the interval's own piece)."""
+    grid = res.discretization.grid
+    N = grid.n_intervals
+    u = np.linspace(0.0, 1.0, max(int(n_dense), 2))
+    k = np.repeat(np.arange(N), u.size)
+    s = (grid.s[:-1, None] + grid.ds[:, None] * u[None, :]).ravel()
+    a = np.maximum((res.a[:-1, None] + 2 * (res.b * grid.ds)[:, None] * u).ravel(), 0.0)
+    rows = res.timing.rows_at(s, grid.segment[k])
+    r = rows.ratios(a, res.b[k])
+    per_point = r.max(axis=1) if r.shape[1] else np.zeros(s.size)
+    n_seg = int(grid.segment[-1]) + 1
+    out = np.zeros(n_seg)
+    np.maximum.at(out, grid.segment[k], per_point)
+    return out
+
+
 def certified(disc: Discretization) -> Parameterization:
     """The package's own convex solve of ``disc`` (the result a user gets)."""
     return solve_convex(disc)

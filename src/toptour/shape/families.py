@@ -377,8 +377,12 @@ class Family:
         return s
 
     def theta(self, x) -> Theta:
-        """s-frame parameters of the variables ``x`` (n_params,)."""
-        x = np.asarray(x, dtype=float)
+        """s-frame parameters of the variables ``x`` (n_params,); non-finite where ``x`` is
+        degenerate (a knot spacing underflows to zero), which callers reject."""
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self._theta(np.asarray(x, dtype=float))
+
+    def _theta(self, x) -> Theta:
         s = self.knots(x)
         hbar = self._hbar(s)
         mode = self.spec.tangents

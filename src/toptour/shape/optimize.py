@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from .._util import plain
 from .._validate import as_choice
 from ..errors import ProblemError
 from ..problem import check_order
@@ -362,24 +363,28 @@ class ShapeReport:
     value: float
     iterations: int
     phase1_iterations: int = 0
+    refinements: int = 0
     gamma_start: float | None = None
     gamma: float | None = None
     counters: Counters = field(default_factory=Counters)
     wall_time: float = 0.0
     history: list = field(default_factory=list)
     x: np.ndarray | None = None
+    grid_counts: list = field(default_factory=list)
     message: str = ""
 
     def as_dict(self) -> dict:
-        return {"family": self.family, "start_T": self.start_value, "T": self.value,
+        """Plain python (JSON-ready: floats, ints, lists; inf where infeasible)."""
+        return plain({"family": self.family, "start_T": self.start_value, "T": self.value,
                 "iterations": self.iterations, "phase1_iterations": self.phase1_iterations,
+                "refinements": self.refinements,
                 "gamma_start": self.gamma_start, "gamma": self.gamma,
                 "solves": self.counters.solves, "phase1_solves": self.counters.phase1_solves,
                 "gradients": self.counters.gradients,
                 "discretizations": self.counters.discretizations,
                 "rejected_position": self.counters.rejected_position,
                 "wall_time": self.wall_time, "history": list(self.history),
-                "message": self.message}
+                "grid_counts": self.grid_counts, "message": self.message})
 
 
 def _family_name(family) -> str:
@@ -415,7 +420,8 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
                    phase1: bool = True, target: float = 0.99, max_step: float = 0.25,
                    memory: int = 8, ftol: float = 1e-6, stall: int = 4,
                    central: bool = False, method: str = "trust-region",
-                   radius: float = 0.1) -> Parameterization:
+                   radius: float = 0.1, dense_tol: float = 0.003,
+                   max_refine: int = 2) -> Parameterization:
     """Minimum traversal time of one order over the shape of the path through its points.
 
     Parameters
@@ -454,6 +460,10 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
         Phase 1 stops once every piece is feasible with its limits scaled by ``target``.
     max_step : float
         Largest change of any (scaled) variable in one step.
+    dense_tol, max_refine : float, int
+        The result is checked on a dense resampling (``result.limit_ratios``); pieces whose
+        limit use exceeds ``1 + dense_tol`` get twice the intervals and the optimisation
+        continues from the same shape, up to ``max_refine`` times.
 
     Returns
     -------
@@ -508,45 +518,72 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
                             history=history)
 
     report = ShapeReport(family=_family_name(family), start_value=np.inf, value=np.inf,
-                         iterations=0, counters=obj.count)
+                         iterations=0, counters=obj.count,
+                         grid_counts=[int(c) for c in counts])
     x = fam.x0.copy()
     shrunk = 0
     while obj.position_excess(fam.theta(x)) > 0 and shrunk < 40:  # into the joint box
         x = fam.shrink(x, 0.8)
         shrunk += 1
-    cur = obj.time(x)
-    report.start_value = cur.value
+    start = cur = obj.time(x)
+    report.start_value = start.value
+    res = None
     stop1 = None
-    if not cur.ok and cur.sol is not None and phase1:
-        p1 = obj.phase1(x, target)
-        if p1.ok:
-            report.gamma_start = float(p1.sol.gamma.max())
-            best1, report.phase1_iterations, stop1 = run(
-                lambda z: obj.phase1(z, target), p1, ftol=1e-9,
-                done=lambda tr: float(tr.sol.gamma.max()) <= target)
-            report.gamma = float(best1.sol.gamma.max())
-            x = best1.x
-            if report.gamma <= 1.0:
-                cur = obj.time(x)
-    if cur.ok:
-        report.history = [cur.value]
-        cur, report.iterations, stop = run(obj.time, cur, ftol=ftol, history=report.history)
-        disc = cur.sol.disc
+    for stage in range(max_refine + 1):
+        if stage:
+            cur = obj.time(x)
+        if not cur.ok and cur.sol is not None and phase1:
+            p1 = obj.phase1(x, target)
+            if p1.ok:
+                if report.gamma_start is None:
+                    report.gamma_start = float(p1.sol.gamma.max())
+                best1, its1, stop1 = run(lambda z: obj.phase1(z, target), p1, ftol=1e-9,
+                                         done=lambda tr: float(tr.sol.gamma.max()) <= target)
+                report.phase1_iterations += its1
+                report.gamma = float(best1.sol.gamma.max())
+                x = best1.x
+                if report.gamma <= 1.0:
+                    cur = obj.time(x)
+        if not cur.ok:
+            break
+        report.history.append(cur.value)
+        cur, its, stop = run(obj.time, cur, ftol=ftol, history=report.history)
+        report.iterations += its
+        x = cur.x
+        res = _inner.certified(cur.sol.disc)
+        if not res.success:
+            break
+        worst = _inner.dense_piece_ratios(res)
+        bad = worst > 1.0 + dense_tol
+        if not bad.any() or budget.out() or stage == max_refine:
+            break
+        # the scheme's bound between grid points holds up to O(ds^3): a strongly shaped
+        # piece needs more intervals; refine it and continue from the same shape
+        counts = obj.counts.copy()
+        counts[bad] *= 2
+        obj.counts = counts
+        report.refinements += 1
+    if res is not None and res.success:
         report.message = {"converged": "converged (local optimum of the family)",
                           "radius": "converged (trust region collapsed)",
                           "no descent": "converged (no descent direction)",
                           "max_iter": "stopped at max_iter",
                           "time_limit": "stopped at time_limit"}.get(stop, stop)
+        if start.ok and res.duration > start.value:  # never worse than the start
+            res = _inner.certified(start.sol.disc)
+            cur = start
+            report.message += "; the start was better after certification: returned it"
     else:
-        disc = obj.discretize(fam.theta(x))
+        if res is None:
+            res = _inner.certified(obj.discretize(fam.theta(x)))
         why = cur.reason or "infeasible"
         if report.gamma is not None:
             why += (f"; phase 1 ({stop1}) reached a limit scale of {report.gamma:.6g} "
                     f"(needs <= 1)")
         report.message = f"no feasible shape found: {why}"
-    res = _inner.certified(disc)
     report.value = res.duration
     report.x = cur.x
+    report.grid_counts = [int(c) for c in np.diff(res.discretization.grid.knot_index)]
     report.wall_time = time.perf_counter() - t0
     res.extra["order"] = extra_order
     res.extra["shape"] = report.as_dict()
