@@ -72,6 +72,7 @@ def families(args):
         fams = args.families or list(FAMILIES)
         for fam in fams:
             for label, kw in (("2s", dict(time_limit=args.time_limit, max_iter=10_000)),
+                              ("25it", dict(max_iter=25, ftol=0.0)),
                               (f"{args.converge_iter}it",
                                dict(max_iter=args.converge_iter, ftol=1e-7))):
                 if label == "2s" and args.skip_budget:

@@ -35,6 +35,7 @@ value of a convex program with respect to its data, at fixed primal and dual opt
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from collections import OrderedDict
@@ -64,10 +65,34 @@ _NO_BOUND = 1e29  # merged bound values at or above this stand for "no limit"
 STEP_TOL = 1e-6
 
 
-def timing_problem(problem, path) -> TimingProblem:
-    """The inner problem of ``path`` under ``problem``'s robot, limits and speeds."""
-    return TimingProblem(path=path, robot=problem.robot, limits=problem.limits,
+def timing_problem(problem, path, limits=None) -> TimingProblem:
+    """The inner problem of ``path`` under ``problem``'s robot, limits (or ``limits``) and
+    speeds."""
+    return TimingProblem(path=path, robot=problem.robot,
+                         limits=problem.limits if limits is None else limits,
                          boundary_speed=problem.boundary_speed, knot_speed=problem.knot_speed)
+
+
+def tightened_limits(limits, margin: float):
+    """``limits`` with every bound pulled in by the fraction ``margin`` (two-sided bounds
+    shrink about their middle, speed bounds scale by ``1 - margin``)."""
+    if margin == 0:
+        return limits
+
+    def pair(p):
+        if p is None:
+            return None
+        lo, hi = (np.asarray(v, dtype=float) for v in p)
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        with np.errstate(invalid="ignore"):
+            return (np.where(np.isfinite(lo), mid - (1 - margin) * half, lo),
+                    np.where(np.isfinite(hi), mid + (1 - margin) * half, hi))
+
+    f = 1.0 - margin
+    return dataclasses.replace(
+        limits, torque=pair(limits.torque), acceleration=pair(limits.acceleration),
+        velocity=None if limits.velocity is None else limits.velocity * f,
+        tool_speed=None if limits.tool_speed is None else limits.tool_speed * f)
 
 
 def grid_with_counts(knots, counts) -> Grid:

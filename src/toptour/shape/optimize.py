@@ -85,8 +85,9 @@ class ShapeObjective:
     """
 
     def __init__(self, problem, points, family: Family, counts, scheme: str = "hull",
-                 central: bool = False):
+                 central: bool = False, margin: float = 0.0):
         self.problem = problem
+        self.limits = _inner.tightened_limits(problem.limits, margin)
         self.points = points
         self.family = family
         self.counts = np.asarray(counts, dtype=int)
@@ -100,7 +101,17 @@ class ShapeObjective:
         path = self.family.path_of(theta)
         grid = _inner.grid_with_counts(theta.knots, self.counts)
         self.count.discretizations += 1
-        return _inner.discretize(_inner.timing_problem(self.problem, path), grid, self.scheme)
+        return _inner.discretize(_inner.timing_problem(self.problem, path, self.limits), grid,
+                                 self.scheme)
+
+    def certify(self, trial: Trial):
+        """The package's solve of ``trial``'s path on its grid under the problem's own limits
+        (the optimisation may run with tightened ones)."""
+        disc = trial.sol.disc if trial.sol is not None else self.discretize(trial.theta)
+        if self.limits is not self.problem.limits:
+            disc = _inner.discretize(_inner.timing_problem(self.problem, disc.timing.path),
+                                     disc.grid, self.scheme)
+        return _inner.certified(disc)
 
     def position_excess(self, theta: Theta) -> float:
         return position_violation(self.family.path_of(theta), self.lower, self.upper)
@@ -421,7 +432,7 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
                    memory: int = 8, ftol: float = 1e-6, stall: int = 4,
                    central: bool = False, method: str = "trust-region",
                    radius: float = 0.1, dense_tol: float = 0.003,
-                   max_refine: int = 2) -> Parameterization:
+                   max_refine: int = 2, margin: float = 1e-3) -> Parameterization:
     """Minimum traversal time of one order over the shape of the path through its points.
 
     Parameters
@@ -460,6 +471,11 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
         Phase 1 stops once every piece is feasible with its limits scaled by ``target``.
     max_step : float
         Largest change of any (scaled) variable in one step.
+    margin : float
+        The optimisation runs with every limit tightened by this fraction and the result
+        is certified with the true limits, so the shape keeps a little slack where the
+        prescribed speeds leave ``a`` no freedom (without it an optimised path can sit so
+        exactly on a limit at a knot that a finer re-discretization finds it infeasible).
     dense_tol, max_refine : float, int
         The result is checked on a dense resampling (``result.limit_ratios``); pieces whose
         limit use exceeds ``1 + dense_tol`` get twice the intervals and the optimisation
@@ -504,7 +520,8 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
     if np.any(counts < 2):
         raise ProblemError(f"n_grid: {n_grid} intervals leave a piece with fewer than 2 "
                            f"intervals; use n_grid >= {2 * fam.n_c}")
-    obj = ShapeObjective(problem, points, fam, counts, scheme, central=central)
+    obj = ShapeObjective(problem, points, fam, counts, scheme, central=central,
+                         margin=margin)
     budget = _Budget(time_limit, t0)
     as_choice("method", method, METHODS)
 
@@ -526,7 +543,8 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
         x = fam.shrink(x, 0.8)
         shrunk += 1
     start = cur = obj.time(x)
-    report.start_value = start.value
+    start_res = obj.certify(start)
+    report.start_value = start_res.duration
     res = None
     stop1 = None
     for stage in range(max_refine + 1):
@@ -550,7 +568,7 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
         cur, its, stop = run(obj.time, cur, ftol=ftol, history=report.history)
         report.iterations += its
         x = cur.x
-        res = _inner.certified(cur.sol.disc)
+        res = obj.certify(cur)
         if not res.success:
             break
         worst = _inner.dense_piece_ratios(res)
@@ -569,13 +587,13 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
                           "no descent": "converged (no descent direction)",
                           "max_iter": "stopped at max_iter",
                           "time_limit": "stopped at time_limit"}.get(stop, stop)
-        if start.ok and res.duration > start.value:  # never worse than the start
-            res = _inner.certified(start.sol.disc)
+        if start_res.success and res.duration > start_res.duration:  # never worse
+            res = start_res
             cur = start
             report.message += "; the start was better after certification: returned it"
     else:
         if res is None:
-            res = _inner.certified(obj.discretize(fam.theta(x)))
+            res = obj.certify(Trial(x, fam.theta(x), None, np.inf))
         why = cur.reason or "infeasible"
         if report.gamma is not None:
             why += (f"; phase 1 ({stop1}) reached a limit scale of {report.gamma:.6g} "
