@@ -2,11 +2,14 @@
 
 For one visiting order: a path family with variables x (:mod:`toptour.shape.families`) ->
 path -> the inner convex program -> T(x) and its duals -> dT/dx by the envelope theorem
-(:mod:`toptour.shape.gradient`) -> a monotone L-BFGS step. T is nonsmooth where the active set
-of the inner program changes, so a step is accepted only when the inner solve says the new
-path is feasible (and the path keeps within the joint position limits on a dense resampling)
-and T decreased enough (Armijo); every accepted iterate is a valid trajectory and the result
-is never worse than the start.
+(:mod:`toptour.shape.gradient`) -> a step. Two step rules: the default trust region
+(:func:`trust_region`: the inner program with its data linearized in the step, so the convex
+solver itself picks the limits that become active) and a monotone L-BFGS on the dual
+gradient (:func:`descend`). T is nonsmooth where the active set of the inner program
+changes, so a step is accepted only when a true inner solve says the new path is feasible
+(and the path stays within the joint position limits, proven by
+:func:`~toptour.shape.families.position_violation`) and T decreased; every accepted iterate
+is a valid trajectory and the result is never worse than the start.
 
 If the start is infeasible (typical with prescribed knot speeds), a phase 1 first minimises
 ``sum_i max(gamma_i, target)`` over the shape, where ``gamma_i`` is the smallest factor by
@@ -189,11 +192,23 @@ class ShapeObjective:
 
 
 class _Budget:
+    """A wall-clock deadline that keeps back the mean duration of the last iterations, so
+    that the call (with its final certification) ends within ``time_limit``."""
+
     def __init__(self, time_limit, t0):
         self.deadline = None if time_limit is None else t0 + float(time_limit)
+        self.reserve = 0.0
+        self._last = time.perf_counter()
+
+    def tick(self):
+        """Mark the end of an iteration (updates the reserve)."""
+        now = time.perf_counter()
+        self.reserve = 0.5 * (self.reserve + (now - self._last)) if self.reserve else now - \
+            self._last
+        self._last = now
 
     def out(self) -> bool:
-        return self.deadline is not None and time.perf_counter() > self.deadline
+        return self.deadline is not None and time.perf_counter() + self.reserve > self.deadline
 
 
 def _two_loop(g, S, Y):
@@ -283,6 +298,7 @@ def descend(fun, grad, start: Trial, *, max_iter: int, budget: _Budget, max_step
         rel = (cur.value - new.value) / max(abs(cur.value), 1e-300)
         cur, g = new, g_new
         its += 1
+        budget.tick()
         if history is not None:
             history.append(cur.value)
         small = small + 1 if rel < ftol else 0
@@ -352,6 +368,7 @@ def trust_region(fun, obj: ShapeObjective, start: Trial, *, max_iter: int, budge
             cur = trial
             lin = None
             its += 1
+            budget.tick()
             if history is not None:
                 history.append(cur.value)
             small = small + 1 if rel < ftol else 0
@@ -503,6 +520,13 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
         raise ProblemError(f"time_limit: must be > 0 seconds, got {time_limit!r}")
     if not 0 < float(target) <= 1:
         raise ProblemError(f"target: must lie in (0, 1], got {target!r}")
+    if not 0 <= float(margin) < 1:
+        raise ProblemError(f"margin: must lie in [0, 1), got {margin!r}")
+    if not float(dense_tol) >= 0:
+        raise ProblemError(f"dense_tol: must be >= 0, got {dense_tol!r}")
+    if isinstance(max_refine, bool) or not isinstance(max_refine, (int, np.integer)) \
+            or max_refine < 0:
+        raise ProblemError(f"max_refine: expected an integer >= 0, got {max_refine!r}")
     extra_order = [int(i) for i in idx]
     if shape is not None:
         path = preset_path(points, shape)
