@@ -242,6 +242,8 @@ def test_lbfgs_never_worse_than_start(paper):
     (dict(max_iter=-2), "max_iter"),
     (dict(n_grid=15), "n_grid"),
     (dict(target=1.5), "target"),
+    (dict(margin=-0.1), "margin"),
+    (dict(max_refine=1.5), "max_refine"),
 ])
 def test_bad_input_names_the_field(paper, kwargs, field):
     with pytest.raises(toptour.ProblemError, match=field):
