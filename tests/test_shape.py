@@ -269,3 +269,15 @@ def test_six_axis_gradient_and_limits():
     assert res.limit_ratios()["worst"] <= 1.005
     q = _dense_q(res.discretization.timing.path)
     assert np.all(q >= prob.robot.position_lower) and np.all(q <= prob.robot.position_upper)
+
+
+def test_c2_shape_agrees_with_toppra(paper):
+    """An independent computation: toppra on a shaped C2 path (q'' continuous, so toppra's
+    single-valued knots are exact) gives the convex solver's T."""
+    pytest.importorskip("toppra")
+    res = optimize_shape(paper, ORDER, family="quintic-c2", max_iter=5)
+    tp = res.discretization.timing
+    a = tp.solve(n_grid=1000)
+    b = tp.solve(method="toppra", n_grid=1000)
+    assert b.status == "optimal"
+    assert b.duration == pytest.approx(a.duration, rel=3e-3)
