@@ -1,8 +1,9 @@
 """The package's layers: every import (function-level ones included) points down, no cycles.
 
 Layers, bottom to top: errors and small helpers; the executor; model (robots, IK, paths);
-constraints; topp (the inner problem); tour (orders and searchers); ready-made examples; io
-(files, store, figures); the command line and the package's front door.
+constraints; topp (the inner problem); shape (the path's shape, above the timing); tour
+(orders and searchers); ready-made examples and the free-path reference; io (files, store,
+figures); the command line and the package's front door.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ LAYERS = [
     ("toptour.model",),
     ("toptour.constraints",),
     ("toptour.topp",),
+    ("toptour.shape",),
     ("toptour.tour",),
     ("toptour.examples", "toptour.reference"),
     ("toptour.io",),

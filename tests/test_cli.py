@@ -15,6 +15,8 @@ import toptour
 from toptour.io.problem_file import load_problem
 
 PAPER = "examples/paper.toml"
+#: the example's own path (the file optimises the shape; these tests are about batches)
+PLAIN = ("--shape", "none")
 
 
 def run(*args, timeout=300):
@@ -33,7 +35,7 @@ def orders_csv(tmp_path_factory):
 
 def test_evaluate_json_matches_library(orders_csv, tmp_path):
     path, orders = orders_csv
-    res = run("evaluate", PAPER, "--orders", str(path), "--n-grid", "60", "--workers", "2",
+    res = run("evaluate", PAPER, *PLAIN, "--orders", str(path), "--n-grid", "60", "--workers", "2",
               "--json", "--out", str(tmp_path / "out.csv"))
     assert res.returncode == 0, res.stderr
     rows = json.loads(res.stdout)
@@ -54,7 +56,7 @@ def test_orders_json_file_and_store_resume(orders_csv, tmp_path):
     jpath = tmp_path / "orders.json"
     jpath.write_text(json.dumps(orders[:3]))
     store = tmp_path / "r.sqlite"
-    args = ("evaluate", PAPER, "--orders", str(jpath), "--n-grid", "50", "--workers", "1",
+    args = ("evaluate", PAPER, *PLAIN, "--orders", str(jpath), "--n-grid", "50", "--workers", "1",
             "--store", str(store))
     first = run(*args, "--json")
     assert first.returncode == 0, first.stderr
@@ -94,7 +96,7 @@ def test_sigkill_then_resume(tmp_path):
     opath = tmp_path / "orders.csv"
     opath.write_text("\n".join(",".join(map(str, o)) for o in orders))
     store = tmp_path / "killed.sqlite"
-    args = [sys.executable, "-m", "toptour.cli", "evaluate", PAPER, "--orders", str(opath),
+    args = [sys.executable, "-m", "toptour.cli", "evaluate", PAPER, *PLAIN, "--orders", str(opath),
             "--n-grid", "50", "--workers", "1", "--store", str(store), "--quiet"]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
@@ -105,7 +107,7 @@ def test_sigkill_then_resume(tmp_path):
     proc.wait()
     partial = count_rows(store)
     assert 0 < partial < len(orders), "the kill should land part way through the batch"
-    res = run("evaluate", PAPER, "--orders", str(opath), "--n-grid", "50", "--workers", "2",
+    res = run("evaluate", PAPER, *PLAIN, "--orders", str(opath), "--n-grid", "50", "--workers", "2",
               "--store", str(store), "--json")
     assert res.returncode == 0, res.stderr
     resumed = {tuple(r["order"]): r for r in json.loads(res.stdout)}
@@ -114,7 +116,7 @@ def test_sigkill_then_resume(tmp_path):
     db.close()
     assert len(keys) == len(set(keys)) == len(orders)
     clean = tmp_path / "clean.sqlite"
-    ref = run("evaluate", PAPER, "--orders", str(opath), "--n-grid", "50", "--workers", "2",
+    ref = run("evaluate", PAPER, *PLAIN, "--orders", str(opath), "--n-grid", "50", "--workers", "2",
               "--store", str(clean), "--json")
     for r in json.loads(ref.stdout):
         got = resumed[tuple(r["order"])]

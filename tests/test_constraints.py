@@ -55,3 +55,28 @@ def test_rows_reproduce_torque_velocity_acceleration(paper):
     ratios = rows.ratios(a, b)
     np.testing.assert_allclose(ratios[:, fam == "torque"], np.abs(tau) / 140, atol=1e-12)
     np.testing.assert_allclose(ratios[:, fam == "velocity"], np.abs(qd) / 3.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3, 5, 7])
+def test_position_limit_finds_the_exact_extremum_of_any_degree(degree):
+    """The position check finds each segment's true extremum (companion-matrix roots of q'):
+    a bound 1e-6 below the densely sampled maximum is reported, 1e-6 above it is not."""
+    from toptour.constraints import PositionLimit
+    from toptour.model.path import PolynomialPath
+
+    rng = np.random.default_rng(degree)
+    S, n = 4, 2
+    knots = np.array([0.0, 0.2, 0.55, 0.7, 1.0])
+    coeffs = rng.normal(size=(S, degree + 1, n))
+    path = PolynomialPath(knots=knots, points=np.zeros((S + 1, n)), coeffs=coeffs)
+    # each segment sampled on its own closed interval (the random pieces need not meet)
+    q = np.concatenate([path.evaluate(np.linspace(knots[k], knots[k + 1], 100_001),
+                                      segment=np.full(100_001, k))[0] for k in range(S)])
+    top, bottom = q.max(axis=0), q.min(axis=0)
+    far = np.full(n, 1e9)
+    assert PositionLimit(-far, top + 1e-6).path_violation(path) is None
+    msg = PositionLimit(-far, top - 1e-6).path_violation(path)
+    assert msg is not None and "above position_upper" in msg
+    assert PositionLimit(bottom - 1e-6, far).path_violation(path) is None
+    msg = PositionLimit(bottom + 1e-6, far).path_violation(path)
+    assert msg is not None and "below position_lower" in msg

@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 
 import toptour
-from toptour.path import HermitePath, make_grid
+from toptour.model.path import HermitePath
 from toptour.shape import _inner
 from toptour.shape.families import FAMILIES, Family, build_path, fd_tangents, preset_knots
 from toptour.shape.optimize import objective, optimize_shape
-from toptour.topp.convex import scaled_rows, solve_convex
+from toptour.topp.grid import make_grid
+from toptour.topp.registry import solve_discretization
+from toptour.topp.scaling import scaled_rows
 
 #: the paper example's proven-best order rest to rest (fixed-shape T 1.6679 s)
 ORDER = [1, 2, 6, 7, 0, 3, 5, 8, 10, 9, 4]
@@ -150,22 +152,23 @@ def test_preset_shapes(paper):
     d = np.linalg.norm(np.diff(Q, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(d)]) / d.sum()
     s[-1] = 1.0
-    ref = toptour.TimingProblem(path=HermitePath(Q, s), robot=paper.robot,
-                                limits=paper.limits).solve()
+    ref = toptour.solve(toptour.TimingProblem(path=HermitePath(Q, s), robot=paper.robot,
+                                              limits=paper.limits))
     assert r.duration == pytest.approx(ref.duration, rel=1e-9)
 
 
 def test_adapter_reproduces_the_convex_solver(paper_knots):
-    """The adapter's scaled rows are convex.scaled_rows; its T is solve_convex's."""
+    """The adapter's scaled rows are the solvers' (topp.scaling.scaled_rows); its T is the
+    certified convex solve's."""
     tp = paper_knots.timing(ORDER_KS)
     disc = tp.discretize_on(make_grid(tp.path.knots, 200), "hull")
     mine, _ = _inner.scaled(disc, _inner.scale_of(disc))
     ref = scaled_rows(disc)
     assert mine.sigma == ref.sigma
-    for name in ("k", "p", "q", "rhs"):
+    for name in ("k", "p", "q", "rhs", "weight", "source"):
         np.testing.assert_array_equal(getattr(mine, name), getattr(ref, name))
     sol = _inner.solve_time(disc)
-    assert sol.value == pytest.approx(solve_convex(disc).duration, rel=1e-7)
+    assert sol.value == pytest.approx(solve_discretization(disc, "convex").duration, rel=1e-7)
 
 
 def _dense_q(path, n=20001):
@@ -277,7 +280,7 @@ def test_c2_shape_agrees_with_toppra(paper):
     pytest.importorskip("toppra")
     res = optimize_shape(paper, ORDER, family="quintic-c2", max_iter=5)
     tp = res.discretization.timing
-    a = tp.solve(n_grid=1000)
-    b = tp.solve(method="toppra", n_grid=1000)
-    assert b.status == "optimal"
+    a = toptour.solve(tp, n_grid=1000)
+    b = toptour.solve(tp, method="toppra", n_grid=1000)
+    assert a.status == "optimal" and b.status == "feasible"
     assert b.duration == pytest.approx(a.duration, rel=3e-3)

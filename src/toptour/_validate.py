@@ -110,3 +110,31 @@ def as_choice(name: str, value, choices) -> str:
     if not isinstance(value, str) or value not in choices:
         raise ProblemError(f"{name}: unknown value {value!r}; choose one of {sorted(choices)}")
     return value
+
+
+def as_permutation(name: str, order, n_points: int) -> np.ndarray:
+    """``order`` as an int array; must be a permutation of ``0 .. n_points - 1``.
+
+    Booleans are refused (``[False, True, 2]`` is not the order ``[0, 1, 2]``).
+    """
+    if isinstance(order, (list, tuple)) and any(
+            isinstance(i, (bool, np.bool_)) for i in order):
+        raise ProblemError(f"{name}: indices must be integers, not booleans: {list(order)!r}")
+    try:
+        arr = np.asarray(order)
+    except Exception:  # noqa: BLE001 - anything unconvertible is a bad order
+        raise ProblemError(f"{name}: expected a sequence of point indices, got {order!r}") from None
+    if arr.dtype == bool:
+        raise ProblemError(f"{name}: indices must be integers, not booleans: {arr.tolist()}")
+    if arr.ndim != 1 or arr.size != n_points:
+        raise ProblemError(
+            f"{name}: expected {n_points} point indices, got shape {arr.shape}: {arr.tolist()}")
+    if arr.size and not np.issubdtype(arr.dtype, np.integer):
+        if not np.issubdtype(arr.dtype, np.floating) or np.any(arr != np.round(arr)):
+            raise ProblemError(f"{name}: indices must be integers, got {arr.tolist()}")
+        arr = arr.astype(int)
+    if sorted(arr.tolist()) != list(range(n_points)):
+        raise ProblemError(
+            f"{name}: must be a permutation of 0..{n_points - 1} (0-based point indices), "
+            f"got {arr.tolist()}")
+    return arr.astype(int)

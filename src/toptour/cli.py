@@ -114,9 +114,11 @@ def cmd_evaluate(args) -> int:
 
     pf = load_problem(args.file)
     inner = dict(pf.inner)
-    for key in ("method", "n_grid", "scheme"):
+    for key in ("method", "n_grid", "scheme", "shape"):
         if getattr(args, key) is not None:
             inner[key] = getattr(args, key)
+    if inner.get("shape") == "none":
+        inner["shape"] = None
     pf = dataclasses.replace(pf, inner=inner)
     settings = pf.inner_settings()
     orders = read_orders(args.orders, pf.problem.n_points)
@@ -134,7 +136,8 @@ def cmd_evaluate(args) -> int:
         bar = _progress(len(todo), "evaluate", args.quiet)
         try:
             for i, summary in evaluate_orders(pf.problem, todo, settings, workers=args.workers,
-                                              scheduler=args.scheduler):
+                                              scheduler=args.scheduler, shape=inner["shape"],
+                                              shape_options=pf.shape):
                 done[order_key(todo[i])] = keep(summary)
                 if store is not None:
                     store.put(key, todo[i], summary)
@@ -200,6 +203,12 @@ def _search_settings(args, pf):
     inner = dict(pf.inner)
     if args.n_grid is not None:
         inner["n_grid"] = args.n_grid
+    if args.shape is not None:
+        inner["shape"] = None if args.shape == "none" else args.shape
+    if inner.get("shape") not in (None, "optimize"):
+        raise ProblemError(f"shape: toptour solve searches orders on the paper's path, then "
+                           f"optimises the shape of the best (shape = 'optimize'); a preset "
+                           f"{inner['shape']!r} is for toptour evaluate")
     pf = dataclasses.replace(pf, inner=inner)
     method = args.method or pf.search["method"]
     seed = pf.search["seed"] if args.seed is None else args.seed
@@ -213,12 +222,29 @@ def _search_settings(args, pf):
     return pf, method, seed, options
 
 
-def _write_solve_outputs(args, pf, res, out, record) -> list[Path]:
+def _fixed_shape_result(pf, res):
+    """With a shaped answer: the paper's path of the search's own best order (for the
+    side-by-side report and figures), else None."""
+    fixed = res.extra.get("fixed_shape")
+    if not fixed or not fixed.get("order"):
+        return None
+    inner = pf.inner
+    return pf.problem.evaluate(fixed["order"], method=inner["method"], n_grid=inner["n_grid"],
+                               scheme=inner["scheme"], configs=fixed.get("configs"))
+
+
+def _write_solve_outputs(args, pf, res, out, record, reference=None) -> list[Path]:
     """trajectory.csv, the figures and result.json; returns the files written."""
     from .io.plot import save_paper_figures
 
     files = []
+    if reference is not None and reference.success:
+        record["paper_path"] = {"order": reference.order, "duration": reference.duration,
+                                "tool_path_length": reference.timing.tool_path_length()}
     if res.result is not None:
+        if "shape" in res.result.extra:  # an optimised shape: keep the path itself
+            record["path"] = {**_path_record(res.result.path), "grid_counts": np.diff(
+                res.result.discretization.grid.knot_index).tolist()}
         record["tool_path_length"] = res.result.timing.tool_path_length()
         traj = res.result.sample(args.dt)
         write_trajectory(out / "trajectory.csv", traj)
@@ -227,7 +253,7 @@ def _write_solve_outputs(args, pf, res, out, record) -> list[Path]:
                                 "samples": int(traj.t.size)}
         if not args.no_figures:
             figs = save_paper_figures(pf.problem, res.order, res.result, out,
-                                      history=res.history)
+                                      history=res.history, reference=reference)
             files += figs
             record["figures"] = [Path(f).name for f in figs]
     try:
@@ -237,16 +263,62 @@ def _write_solve_outputs(args, pf, res, out, record) -> list[Path]:
     return [out / "result.json", *files]
 
 
+def _path_record(path) -> dict:
+    """A path as plain data (knots, points, per-segment coefficients), for result.json."""
+    return {"kind": type(path).__name__, "knots": path.knots.tolist(),
+            "points": path.points.tolist(), "coeffs": np.asarray(path.coeffs).tolist()}
+
+
+def _rebuild(pf, record, path) -> tuple:
+    """The shaped result and the paper's path of a result file (to plot them again)."""
+    from .model.path import PiecewiseCubicPath, PolynomialPath
+    from .topp import TimingProblem
+    from .topp.grid import grid_from_counts
+    from .topp.registry import solve_discretization
+
+    rec = record["path"]
+    try:
+        coeffs = np.asarray(rec["coeffs"], dtype=float)
+        cls = PiecewiseCubicPath if coeffs.shape[1] == 4 else PolynomialPath
+        shaped = cls(knots=np.asarray(rec["knots"], float),
+                     points=np.asarray(rec["points"], float), coeffs=coeffs)
+        counts = rec["grid_counts"]
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise ProblemError(f"{path}: its 'path' record is damaged ({exc})") from None
+    prob, inner = pf.problem, record["inner"]
+    timing = TimingProblem(path=shaped, robot=prob.robot, limits=prob.limits,
+                           boundary_speed=prob.boundary_speed, knot_speed=prob.knot_speed)
+    res = solve_discretization(timing.discretize_on(grid_from_counts(shaped.knots, counts),
+                                                    inner.get("scheme") or "hull"), "convex")
+    ref = None
+    if record.get("paper_path", {}).get("order"):
+        ref = prob.evaluate(record["paper_path"]["order"], n_grid=inner["n_grid"],
+                            scheme=inner.get("scheme"))
+    return res, ref
+
+
 def _print_solve(res, record, files, out) -> None:
+    proven = {"optimal": "proven optimal for the discretized problem",
+              "feasible": "best found (not proven optimal)"}
+    fixed = res.extra.get("fixed_shape")
+    if fixed and fixed.get("order") and "paper_path" in record:
+        paper = record["paper_path"]
+        print(f"paper's path: order {paper['order']}  T = {paper['duration']:.6f} s "
+              f"({proven.get(fixed['status'], fixed['status'])}), tool path "
+              f"{paper['tool_path_length']:.4f} m")
     if res.result is None:
         print(f"no feasible order: {res.extra.get('message', '')}; reasons: "
               f"{res.infeasible_reasons}")
+    elif fixed and fixed.get("order") and "paper_path" in record:
+        cut = 1 - res.duration / record["paper_path"]["duration"]
+        conf = f"  configurations {res.configs}" if res.configs is not None else ""
+        print(f"optimised shape: order {res.order}{conf}  T = {res.duration:.6f} s "
+              f"({cut:.1%} less; a local optimum of the path family), tool path "
+              f"{record['tool_path_length']:.4f} m")
     else:
-        proven = {"optimal": "proven optimal for the discretized problem",
-                  "feasible": "best found (not proven optimal)"}[res.status]
         conf = f"  configurations {res.configs}" if res.configs is not None else ""
         print(f"best order {res.order}{conf}")
-        print(f"T = {res.duration:.6f} s ({proven}), tool path "
+        print(f"T = {res.duration:.6f} s ({proven[res.status]}), tool path "
               f"{record['tool_path_length']:.4f} m")
     print(f"{res.n_evaluations} evaluations ({res.n_distinct} solved, "
           f"{res.n_cache_hits} from the cache, {record['from_store']} loaded from the "
@@ -268,7 +340,8 @@ def cmd_solve(args) -> int:
     try:
         res = search(pf.problem, method=method, seed=seed, n_grid=inner["n_grid"],
                      scheme=inner["scheme"], inner=inner["method"], workers=args.workers,
-                     progress=False if args.quiet else None, cache=cache, options=options)
+                     progress=False if args.quiet else None, cache=cache, options=options,
+                     shape=inner.get("shape"), shape_options=pf.shape or None)
     finally:
         if store is not None:
             store.close()
@@ -276,7 +349,8 @@ def cmd_solve(args) -> int:
               "problem_key": pf.problem_key(), "problem_toml": pf.text,
               "inner": inner, "search": res.to_dict(),
               "from_store": 0 if cache is None else cache.loaded}
-    files = _write_solve_outputs(args, pf, res, out, record)
+    files = _write_solve_outputs(args, pf, res, out, record,
+                                 reference=_fixed_shape_result(pf, res))
     if args.json:
         summary = dict(record["search"])
         summary.update({"tool_path_length": record.get("tool_path_length"),
@@ -309,13 +383,18 @@ def cmd_plot(args) -> int:
     if not srch.get("order"):
         raise ProblemError(f"{path}: the result has no feasible order to plot")
     pf = loads_problem(record["problem_toml"], source=str(record.get("problem_file", path)))
-    res = pf.problem.evaluate(srch["order"], method=inner["method"], n_grid=inner["n_grid"],
-                              scheme=inner.get("scheme"), configs=srch.get("configs"))
+    ref = None
+    if "path" in record:  # an optimised shape: its own path, and the paper's for comparison
+        res, ref = _rebuild(pf, record, path)
+    else:
+        res = pf.problem.evaluate(srch["order"], method=inner["method"], n_grid=inner["n_grid"],
+                                  scheme=inner.get("scheme"), configs=srch.get("configs"))
     if not res.success:
         raise ProblemError(f"{path}: its order is not feasible for its problem any more "
                            f"({res.status}: {res.message})")
     out = _out_dir(args.out or path.parent)
-    figs = save_paper_figures(pf.problem, srch["order"], res, out, history=srch.get("history"))
+    figs = save_paper_figures(pf.problem, srch["order"], res, out, history=srch.get("history"),
+                              reference=ref)
     for f in figs:
         print(f)
     return EXIT_OK
@@ -360,6 +439,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--method", help="inner method (default: the file's [inner] method)")
     e.add_argument("--n-grid", dest="n_grid", type=int, help="grid intervals N")
     e.add_argument("--scheme", help="discretization scheme")
+    e.add_argument("--shape", choices=["none", "uniform", "chord", "centripetal", "optimize"],
+                   help="the path through the points (default: the file's [inner] shape)")
     e.add_argument("--json", action="store_true", help="machine-readable results on stdout")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_evaluate)
@@ -371,6 +452,9 @@ def build_parser() -> argparse.ArgumentParser:
     so.add_argument("--seed", type=int, help="random seed (default: the file's)")
     so.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     so.add_argument("--n-grid", dest="n_grid", type=int, help="grid intervals N")
+    so.add_argument("--shape", choices=["none", "optimize"],
+                    help="optimize: shape the path of the best orders after the search "
+                         "(default: the file's [inner] shape)")
     so.add_argument("--out", help="output directory (default: out/<file name>)")
     so.add_argument("--store", help="SQLite store of evaluations: a rerun resumes from it")
     so.add_argument("--dt", type=float, default=0.001,

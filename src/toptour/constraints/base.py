@@ -238,6 +238,11 @@ class Constraint(ABC):
         """For path-only constraints: a message naming the first violation, or None."""
         return None
 
+    def tightened(self, margin: float) -> Constraint:
+        """The same limit pulled in by the fraction ``margin`` (0: unchanged). The default
+        keeps the constraint as it is (a subclass that can be tightened says how)."""
+        return self
+
     def toppra_constraint(self, robot, ta, kind):
         """The same limit as a toppra constraint (``ta`` is the toppra module; ``kind`` its
         discretization type), built from the robot itself for an independent cross-check."""

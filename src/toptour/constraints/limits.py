@@ -81,6 +81,16 @@ class _JointBounds(Constraint):
     def names(self) -> list[str]:
         return [f"{self.family}[{j}]" for j in range(self.n_dof)]
 
+    def tightened(self, margin: float):
+        """Two-sided bounds shrunk about their middle by the fraction ``margin``."""
+        if margin == 0:
+            return self
+        lo, hi = self.lower, self.upper
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        with np.errstate(invalid="ignore"):
+            return type(self)(np.where(np.isfinite(lo), mid - (1 - margin) * half, lo),
+                              np.where(np.isfinite(hi), mid + (1 - margin) * half, hi))
+
     def describe(self) -> dict:
         return {"family": self.family, "lower": self.lower.tolist(),
                 "upper": self.upper.tolist()}
@@ -130,6 +140,11 @@ class VelocityLimit(_JointBounds):
     @property
     def symmetric(self) -> bool:
         return bool(np.array_equal(-self.lower, self.upper))
+
+    def tightened(self, margin: float):
+        """Both speeds scaled by ``1 - margin`` (the bound stays about zero)."""
+        return self if margin == 0 else VelocityLimit(self.lower * (1 - margin),
+                                                      self.upper * (1 - margin))
 
     def rows(self, data: PathData) -> RowSet:
         dq = data.dq
@@ -181,6 +196,9 @@ class ToolSpeedLimit(Constraint):
     def describe(self) -> dict:
         return {"family": self.family, "v_max": float(self.v_max)}
 
+    def tightened(self, margin: float):
+        return self if margin == 0 else ToolSpeedLimit(self.v_max * (1 - margin))
+
     def toppra_constraint(self, robot, ta, kind):
         vmax, n = self.v_max, robot.n_dof
 
@@ -206,30 +224,22 @@ class ToolSpeedLimit(Constraint):
 class PositionLimit(_JointBounds):
     """Joint position bounds along the whole path, ``lower <= q(s) <= upper`` (rad or m).
 
-    Path-only: it does not involve the timing. Checked exactly on a piecewise-cubic path
-    (the extrema of each segment's cubic are at its ends or where ``q'_j = 0``).
+    Path-only: it does not involve the timing. Checked exactly on a piecewise-polynomial path
+    (the extrema of each segment are at its ends or where ``q'_j = 0``: the real roots of the
+    derivative, from its companion matrix).
     """
 
     family, order, unit = "position", PATH_ONLY, "rad"
 
     def path_violation(self, path) -> str | None:
-        c = np.asarray(path.coeffs)  # (S, 4, n): q = c0 + c1 t + c2 t^2 + c3 t^3
+        c = np.asarray(path.coeffs)  # (S, d + 1, n): q = sum_j c_j t^j on each segment
         h = np.diff(path.knots)
-        S, _, n = c.shape
-        # candidate t: both ends and the real roots of q' = c1 + 2 c2 t + 3 c3 t^2 in (0, h)
-        A, B, C = 3 * c[:, 3], 2 * c[:, 2], c[:, 1]
-        disc = B**2 - 4 * A * C
-        with np.errstate(divide="ignore", invalid="ignore"):
-            root = np.sqrt(np.maximum(disc, 0.0))
-            lin = np.where(B != 0, -C / B, np.nan)
-            r1 = np.where(A != 0, (-B + root) / (2 * A), lin)
-            r2 = np.where(A != 0, (-B - root) / (2 * A), np.nan)
-        cand = [np.zeros((S, n)), np.broadcast_to(h[:, None], (S, n))]
-        for r in (r1, r2):
-            ok = (disc >= 0) & np.isfinite(r) & (r > 0) & (r < h[:, None])
-            cand.append(np.where(ok, r, 0.0))
-        t = np.stack(cand)  # (4, S, n)
-        q = c[None, :, 0] + t * (c[None, :, 1] + t * (c[None, :, 2] + t * c[None, :, 3]))
+        t = np.concatenate([np.zeros((1,) + c[:, 0].shape),
+                            np.broadcast_to(h[:, None], c[:, 0].shape)[None],
+                            _stationary_points(c, h)])  # (m, S, n) candidate t
+        q = np.zeros_like(t)
+        for j in range(c.shape[1] - 1, -1, -1):  # Horner at every candidate
+            q = q * t + c[None, :, j]
         scale = 1e-9 * (1.0 + np.abs(path.points).max())
         for side, bound, sign in (("upper", self.upper, 1.0), ("lower", self.lower, -1.0)):
             excess = sign * (q - bound[None, None, :])  # > 0 violates
@@ -242,6 +252,46 @@ class PositionLimit(_JointBounds):
                     f"{'above' if sign > 0 else 'below'} position_{side}[{j}] = "
                     f"{bound[j]:.6g} rad")
         return None
+
+
+def _stationary_points(c: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """The real roots in (0, h) of each segment's q'_j (0 where there is none), (d - 1, S, n).
+
+    ``c`` (S, d + 1, n) holds each segment's polynomial in ascending powers of t. The roots of
+    the derivative are the eigenvalues of its companion matrix, batched over segments and
+    joints: exact extrema of a polynomial path of any degree.
+    """
+    S, d1, n = c.shape
+    d = d1 - 1
+    if d < 2:
+        return np.zeros((0, S, n))
+    der = c[:, 1:] * np.arange(1, d1)[None, :, None]  # q' coefficients, ascending (S, d, n)
+    der = np.moveaxis(der, 2, 1).reshape(S * n, d)  # (S n, d): degree d - 1
+    lead = der[:, -1]
+    roots = np.zeros((S * n, d - 1), dtype=complex)
+    ok = np.abs(lead) > 1e-300
+    if d == 2:  # q' linear
+        with np.errstate(divide="ignore", invalid="ignore"):
+            roots[:, 0] = np.where(ok, -der[:, 0] / np.where(ok, lead, 1.0), np.nan)
+    else:
+        comp = np.zeros((S * n, d - 1, d - 1))
+        comp[:, 1:, :-1] = np.eye(d - 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            comp[:, :, -1] = -der[:, :-1] / np.where(ok, lead, 1.0)[:, None]
+        roots[ok] = np.linalg.eigvals(comp[ok])
+        # a q' of lower degree (leading coefficient 0): its own roots, by recursion
+        low = ~ok
+        if low.any():
+            sub = np.moveaxis(c.reshape(S, d1, n), 2, 1).reshape(S * n, d1)[low][:, :-1]
+            sub_roots = _stationary_points(sub[:, :, None], np.repeat(h, n)[low])[:, :, 0]
+            roots[low, : sub_roots.shape[0]] = sub_roots.T
+            roots[low, sub_roots.shape[0]:] = np.nan
+    hh = np.repeat(h, n)[:, None]
+    real = np.abs(roots.imag) <= 1e-9 * (1.0 + np.abs(roots.real))
+    r = roots.real
+    inside = real & np.isfinite(r) & (r > 0) & (r < hh)
+    out = np.where(inside, r, 0.0)  # (S n, d - 1)
+    return np.moveaxis(out.reshape(S, n, d - 1), 2, 0)
 
 
 @dataclass(frozen=True, eq=False)

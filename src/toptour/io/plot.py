@@ -40,7 +40,14 @@ def _task_points(problem) -> np.ndarray:
     return np.asarray(problem.robot.forward_kinematics(problem.points))
 
 
-def plot_points_and_path(problem, order=None, result=None, ax=None, n: int = 800):
+def _tool_trace(problem, path, n: int):
+    s = np.linspace(0.0, 1.0, n)
+    q = path.evaluate(s)[0]
+    return np.asarray(problem.robot.forward_kinematics(q))[:, :2]
+
+
+def plot_points_and_path(problem, order=None, result=None, ax=None, n: int = 800,
+                         reference=None):
     """Task points in the plane and, given an order, the tool's path through them.
 
     Parameters
@@ -51,7 +58,10 @@ def plot_points_and_path(problem, order=None, result=None, ax=None, n: int = 800
         Visiting order (0-based). None (Fig. 3): the points numbered by index (1-based, as in
         the paper). Given (Fig. 5): numbered in visiting order, the tool path drawn through them.
     result : Parameterization, optional
-        Adds the traversal time and tool path length to the title.
+        The path drawn is the one it timed (``result.path``: an optimised shape, say), and its
+        traversal time goes in the title; without it, the problem's own path of ``order``.
+    reference : Parameterization, optional
+        A second result drawn dashed for comparison (the paper's path of the same points).
     n : int
         Path samples.
     """
@@ -64,11 +74,16 @@ def plot_points_and_path(problem, order=None, result=None, ax=None, n: int = 800
         ax.set_title("Task points (numbered by index)")
     else:
         order = check_order(order, problem.n_points)
-        timing = problem.timing(order)
-        s = np.linspace(0.0, 1.0, n)
-        q = timing.path.evaluate(s)[0]
-        tool = np.asarray(problem.robot.forward_kinematics(q))[:, :2]
-        ax.plot(tool[:, 0], tool[:, 1], "-", color="tab:blue", lw=1.5, label="tool path")
+        timing = result.timing if result is not None else problem.timing(order)
+        if reference is not None and reference.has_profile:
+            ref = _tool_trace(problem, reference.path, n)
+            ax.plot(ref[:, 0], ref[:, 1], "--", color="0.55", lw=1.1,
+                    label=f"paper's path, T = {reference.duration:.4f} s")
+        tool = _tool_trace(problem, timing.path, n)
+        label = "tool path" if reference is None else "optimised path"
+        if reference is not None and result is not None and result.success:
+            label += f", T = {result.duration:.4f} s"
+        ax.plot(tool[:, 0], tool[:, 1], "-", color="tab:blue", lw=1.5, label=label)
         ax.plot(*tool[0], "s", color="k", ms=7, zorder=4, label="start")
         for rank, i in enumerate(order):
             ax.annotate(str(rank + 1), pts[i], textcoords="offset points", xytext=(5, 5),
@@ -158,10 +173,13 @@ def plot_torques(result, dt: float = 0.001, ax=None):
 
 
 def save_paper_figures(problem, order, result, out_dir, history=None,
-                       dpi: int = 100, history_x: str | None = None) -> list[Path]:
+                       dpi: int = 100, history_x: str | None = None,
+                       reference=None) -> list[Path]:
     """Write the Fig. 3-7 equivalents as PNG files in ``out_dir``; returns their paths.
 
-    ``history_x`` is passed to :func:`plot_history` as ``x``.
+    ``history_x`` is passed to :func:`plot_history` as ``x``; ``reference`` (the paper's path
+    of the same points, when ``result`` is an optimised shape) is drawn dashed in Fig. 5 and
+    Fig. 6.
     Files: ``fig3_points.png``, ``fig4_history.png`` (only with a ``history`` of two or more
     entries; an exact search's single stage has nothing to draw),
     ``fig5_path.png``, ``fig6_tool_speed.png``, ``fig7_torques.png``.
@@ -171,8 +189,14 @@ def save_paper_figures(problem, order, result, out_dir, history=None,
     figs = [("fig3_points.png", plot_points_and_path(problem))]
     if history and len(history) >= 2:
         figs.append(("fig4_history.png", plot_history(history, x=history_x)))
-    figs += [("fig5_path.png", plot_points_and_path(problem, order, result)),
-             ("fig6_tool_speed.png", plot_tool_speed(result)),
+    speed = plot_tool_speed(result, label="optimised path" if reference is not None else None)
+    if reference is not None and reference.has_profile:
+        plot_tool_speed(reference, ax=speed.axes[0], label="paper's path")
+        speed.axes[0].set_title(f"Tool speed: T = {result.duration:.4f} s (paper's path "
+                                f"{reference.duration:.4f} s)")
+    figs += [("fig5_path.png", plot_points_and_path(problem, order, result,
+                                                    reference=reference)),
+             ("fig6_tool_speed.png", speed),
              ("fig7_torques.png", plot_torques(result))]
     paths = []
     for name, fig in figs:

@@ -32,6 +32,7 @@ Every key is checked: an unknown key, a wrong type or a missing field raises
 
 from __future__ import annotations
 
+import json
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,7 +45,7 @@ from ..model.ik import planar_configurations, select_configurations, task_config
 from ..model.planar import PlanarTwoLink
 from ..model.urdf import UrdfRobot
 from ..topp.registry import InnerSettings
-from ..tour.problem import TraversalProblem
+from ..tour.problem import SHAPES, TraversalProblem
 from .store import problem_fingerprint
 
 _NUM = (int, float)
@@ -63,7 +64,10 @@ SCHEMA: dict[str, dict[str, tuple[tuple, bool]]] = {
                "acceleration": (_ARRAY, False), "tool_speed": (_NUM, False)},
     "speeds": {"boundary": ((list,), False), "knot": (_ARRAY, False)},
     "inner": {"method": ((str,), False), "n_grid": ((int,), False), "scheme": ((str,), False),
-              "path": ((str,), False)},
+              "path": ((str,), False), "shape": ((str,), False)},
+    "shape": {"pool": ((int,), False), "k": ((int,), False), "cheap_iter": ((int,), False),
+              "time_limit": (_NUM, False), "max_iter": ((int,), False),
+              "family": ((str,), False)},
     "search": {"method": ((str,), False), "seed": ((int,), False),
                "options": ((dict,), False)},
 }
@@ -78,7 +82,8 @@ class ProblemFile:
     ----------
     problem : TraversalProblem
     inner : dict
-        ``method``, ``n_grid``, ``scheme`` for :meth:`TraversalProblem.evaluate`.
+        ``method``, ``n_grid``, ``scheme`` for :meth:`TraversalProblem.evaluate`, and
+        ``shape`` (None, a preset or ``"optimize"``).
     search : dict
         ``method``, ``seed`` and ``options`` (passed to the search).
     source : str
@@ -87,6 +92,10 @@ class ProblemFile:
         The checked TOML content, as parsed.
     text : str
         The TOML text itself ("" when built from a dict), for result files.
+    shape : dict
+        The ``[shape]`` table: options of the shape optimisation (``pool``, ``k``,
+        ``cheap_iter`` of the search's shape stage; ``time_limit``, ``max_iter``, ``family``
+        of :func:`toptour.optimize_shape`).
     """
 
     problem: TraversalProblem
@@ -95,6 +104,7 @@ class ProblemFile:
     source: str
     data: dict = field(repr=False)
     text: str = field(default="", repr=False)
+    shape: dict = field(default_factory=dict)
 
     def inner_settings(self) -> InnerSettings:
         """The ``[inner]`` table as validated inner settings."""
@@ -104,7 +114,10 @@ class ProblemFile:
     def problem_key(self) -> str:
         """A hash of everything that decides an order's inner result (for result stores):
         :func:`toptour.io.store.problem_fingerprint` of the built problem."""
-        return problem_fingerprint(self.problem, self.inner_settings())
+        key = problem_fingerprint(self.problem, self.inner_settings())
+        if self.inner.get("shape"):  # the path is part of the problem: its shape and options
+            key += ":shape=" + json.dumps([self.inner["shape"], self.shape], sort_keys=True)
+        return key
 
 
 def _fail(source: str, where: str, msg: str):
@@ -239,12 +252,18 @@ def parse_problem(doc: dict, source: str = "<string>", text: str = "") -> Proble
     except ProblemError as exc:
         _fail(source, "problem", str(exc))
     inner = {"method": inner_doc.get("method", "convex"), "n_grid": inner_doc.get("n_grid", 200),
-             "scheme": inner_doc.get("scheme")}
+             "scheme": inner_doc.get("scheme"), "shape": inner_doc.get("shape")}
+    if inner["shape"] is not None and inner["shape"] not in SHAPES:
+        _fail(source, "[inner] shape", f"unknown value {inner['shape']!r}; choose one of "
+              f"{list(SHAPES)}")
+    if "shape" in doc and inner["shape"] != "optimize":
+        _fail(source, "[shape]", "options of the shape optimisation: needs [inner] shape = "
+              "'optimize'")
     search_doc = doc.get("search", {})
     search = {"method": search_doc.get("method", "ga"), "seed": search_doc.get("seed", 0),
               "options": dict(search_doc.get("options", {}))}
     return ProblemFile(problem=problem, inner=inner, search=search, source=source, data=doc,
-                       text=text)
+                       text=text, shape=dict(doc.get("shape", {})))
 
 
 def load_problem(path) -> ProblemFile:

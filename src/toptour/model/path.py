@@ -113,6 +113,42 @@ class PiecewiseCubicPath:
         return self.evaluate(s, side=side)[order]
 
 
+class PolynomialPath(PiecewiseCubicPath):
+    """A C1 piecewise-polynomial joint path of any degree; the interface of
+    :class:`PiecewiseCubicPath` (``knots``, ``points``, ``evaluate``,
+    ``__call__``, ``n_dof``, ``n_segments``, ``segment_index``).
+
+    Attributes
+    ----------
+    coeffs : array, shape (n_c - 1, d + 1, n)
+        Coefficients per piece in ascending powers of ``t = s - knots[i]``.
+    """
+
+    @property
+    def degree(self) -> int:
+        return self.coeffs.shape[1] - 1
+
+    def evaluate(self, s, segment=None, side: str = "right"):
+        """q(s), q'(s), q''(s), each (K, n); see :meth:`PiecewiseCubicPath.evaluate`."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        if np.any(s < -1e-12) or np.any(s > 1 + 1e-12) or np.isnan(s).any():
+            raise ProblemError(f"s: path parameter must lie in [0, 1], got {s.min()}..{s.max()}")
+        seg = self.segment_index(s, side) if segment is None else np.asarray(segment)
+        t = (s - self.knots[seg])[:, None]
+        c = self.coeffs[seg]  # (K, d + 1, n)
+        d = c.shape[1] - 1
+        q = c[:, d].copy()
+        for j in range(d - 1, -1, -1):
+            q = q * t + c[:, j]
+        dq = d * c[:, d]
+        for j in range(d - 1, 0, -1):
+            dq = dq * t + j * c[:, j]
+        ddq = d * (d - 1) * c[:, d] if d >= 2 else np.zeros_like(q)
+        for j in range(d - 1, 1, -1):
+            ddq = ddq * t + j * (j - 1) * c[:, j]
+        return q, dq, ddq
+
+
 def hermite_coefficients(P0, P1, r0, r1, h=1.0) -> np.ndarray:
     """Cubic coefficients of Hermite segments (eq. 5-6) in the local variable ``t = s - s_i``.
 

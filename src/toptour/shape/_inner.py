@@ -45,19 +45,14 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from ..path import Grid
-from ..result import Parameterization
-from ..timing import Discretization, TimingProblem
-from ..topp.convex import (
-    _STATUS,
-    ScaledRows,
-    _ConePattern,
-    _row_weight,
-    _settings,
-    _status_name,
-    estimate_scale,
-    solve_convex,
-)
+from ..topp.discretization import Discretization
+from ..topp.grid import Grid, grid_from_counts, make_grid
+from ..topp.registry import solve_discretization
+from ..topp.result import Parameterization
+from ..topp.scaling import ScaledRows
+from ..topp.scaling import row_weight as _row_weight
+from ..topp.solvers.clarabel_ import _STATUS, _ConePattern, _settings, _status_name
+from ..topp.timing import TimingProblem
 
 _NO_BOUND = 1e29  # merged bound values at or above this stand for "no limit"
 #: Clarabel's gap and feasibility tolerance for trust-region steps (a model, checked by a
@@ -74,51 +69,21 @@ def timing_problem(problem, path, limits=None) -> TimingProblem:
 
 
 def tightened_limits(limits, margin: float):
-    """``limits`` with every bound pulled in by the fraction ``margin`` (two-sided bounds
-    shrink about their middle, speed bounds scale by ``1 - margin``)."""
+    """``limits`` with every bound pulled in by the fraction ``margin``
+    (:meth:`toptour.constraints.Constraint.tightened`)."""
     if margin == 0:
         return limits
-
-    def pair(p):
-        if p is None:
-            return None
-        lo, hi = (np.asarray(v, dtype=float) for v in p)
-        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        with np.errstate(invalid="ignore"):
-            return (np.where(np.isfinite(lo), mid - (1 - margin) * half, lo),
-                    np.where(np.isfinite(hi), mid + (1 - margin) * half, hi))
-
-    f = 1.0 - margin
-    return dataclasses.replace(
-        limits, torque=pair(limits.torque), acceleration=pair(limits.acceleration),
-        velocity=None if limits.velocity is None else limits.velocity * f,
-        tool_speed=None if limits.tool_speed is None else limits.tool_speed * f)
+    return dataclasses.replace(limits, constraints=tuple(c.tightened(margin)
+                                                         for c in limits.constraints))
 
 
 def grid_with_counts(knots, counts) -> Grid:
-    """A grid with ``counts[i]`` uniform intervals on piece ``i`` (knots exact).
-
-    Parameters
-    ----------
-    knots : array (n_c,)
-    counts : int array (n_c - 1,), each >= 1
-    """
-    knots = np.asarray(knots, dtype=float)
-    counts = np.asarray(counts, dtype=int)
-    n_seg = knots.size - 1
-    u = [np.arange(c) / c for c in counts]
-    s = np.concatenate([knots[i] + (knots[i + 1] - knots[i]) * u[i] for i in range(n_seg)]
-                       + [knots[-1:]])
-    segment = np.repeat(np.arange(n_seg), counts)
-    knot_index = np.concatenate([[0], np.cumsum(counts)])
-    s[knot_index] = knots
-    return Grid(s=s, segment=segment, knot_index=knot_index)
+    """A grid with ``counts[i]`` uniform intervals on piece ``i`` (knots exact)."""
+    return grid_from_counts(knots, counts)
 
 
 def default_counts(knots, n_grid: int) -> np.ndarray:
-    """Intervals per piece as the package's own grid gives them (``toptour.path.make_grid``)."""
-    from ..path import make_grid
-
+    """Intervals per piece as the package's own grid gives them (``toptour.topp.make_grid``)."""
     return np.diff(make_grid(np.asarray(knots, dtype=float), n_grid).knot_index)
 
 
@@ -140,7 +105,7 @@ class Scale:
 
 
 def scale_of(disc: Discretization) -> Scale:
-    sigma = estimate_scale(disc)
+    sigma = disc.scale
     P, Q = disc.P * sigma, disc.Q * sigma
     return Scale(sigma=sigma, w_hi=_row_weight(P, Q, disc.hi), w_lo=_row_weight(P, Q, disc.lo),
                  w_b=_row_weight(disc.bound_P * sigma, disc.bound_Q * sigma, disc.bound_hi))
@@ -191,8 +156,15 @@ def scaled(disc: Discretization, sc: Scale):
         rb = disc.bound_hi / wb
         parts_r.append(rb)
         parts_l.append(np.where(disc.bound_hi < _NO_BOUND, rb, 0.0))
+    parts_w = [w_hi[:, fin_hi].ravel(), w_lo[:, fin_lo].ravel()]
+    src = np.arange(E * R).reshape(E, R)
+    parts_s = [src[:, fin_hi].ravel(), -src[:, fin_lo].ravel() - 1]
+    if disc.bound_hi.size:
+        parts_w.append(sc.w_b)
+        parts_s.append(E * R + np.arange(disc.bound_hi.size))
     sr = ScaledRows(k=np.concatenate(parts_k), p=np.concatenate(parts_p),
-                    q=np.concatenate(parts_q), rhs=np.concatenate(parts_r), sigma=sigma)
+                    q=np.concatenate(parts_q), rhs=np.concatenate(parts_r), sigma=sigma,
+                    weight=np.concatenate(parts_w), source=np.concatenate(parts_s))
     return sr, np.concatenate(parts_l)
 
 
@@ -623,5 +595,5 @@ def dense_piece_ratios(res: Parameterization, n_dense: int = 16) -> np.ndarray:
 
 
 def certified(disc: Discretization) -> Parameterization:
-    """The package's own convex solve of ``disc`` (the result a user gets)."""
-    return solve_convex(disc)
+    """The package's own certified convex solve of ``disc`` (the result a user gets)."""
+    return solve_discretization(disc, "convex")

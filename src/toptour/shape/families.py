@@ -39,50 +39,13 @@ import numpy as np
 
 from .._validate import as_float_array
 from ..errors import ProblemError
-from ..path import PiecewiseCubicPath, _check_points
+from ..model.path import PiecewiseCubicPath, PolynomialPath, _check_points
 
 KNOT_PRESETS = ("uniform", "chord", "centripetal")
 TANGENT_MODES = ("fd", "magnitude", "joint", "free")
 
 
 # -- paths --------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class PolynomialPath(PiecewiseCubicPath):
-    """A C1 piecewise-polynomial joint path of any degree; the interface of
-    :class:`~toptour.path.PiecewiseCubicPath` (``knots``, ``points``, ``evaluate``,
-    ``__call__``, ``n_dof``, ``n_segments``, ``segment_index``).
-
-    Attributes
-    ----------
-    coeffs : array, shape (n_c - 1, d + 1, n)
-        Coefficients per piece in ascending powers of ``t = s - knots[i]``.
-    """
-
-    @property
-    def degree(self) -> int:
-        return self.coeffs.shape[1] - 1
-
-    def evaluate(self, s, segment=None, side: str = "right"):
-        """q(s), q'(s), q''(s), each (K, n); see :meth:`PiecewiseCubicPath.evaluate`."""
-        s = np.atleast_1d(np.asarray(s, dtype=float))
-        if np.any(s < -1e-12) or np.any(s > 1 + 1e-12) or np.isnan(s).any():
-            raise ProblemError(f"s: path parameter must lie in [0, 1], got {s.min()}..{s.max()}")
-        seg = self.segment_index(s, side) if segment is None else np.asarray(segment)
-        t = (s - self.knots[seg])[:, None]
-        c = self.coeffs[seg]  # (K, d + 1, n)
-        d = c.shape[1] - 1
-        q = c[:, d].copy()
-        for j in range(d - 1, -1, -1):
-            q = q * t + c[:, j]
-        dq = d * c[:, d]
-        for j in range(d - 1, 0, -1):
-            dq = dq * t + j * c[:, j]
-        ddq = d * (d - 1) * c[:, d] if d >= 2 else np.zeros_like(q)
-        for j in range(d - 1, 1, -1):
-            ddq = ddq * t + j * (j - 1) * c[:, j]
-        return q, dq, ddq
-
-
 def _bubble_basis(m: int) -> np.ndarray:
     """u-power coefficients of ``u^2 (1-u)^2 B_k^m(u)``, k = 0..m: shape (m + 1, m + 5)."""
     from math import comb

@@ -20,16 +20,15 @@ with its own dual gradient), until every piece fits within ``target`` of its lim
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
 
 from .._util import plain
-from .._validate import as_choice
+from .._validate import as_choice, as_permutation
 from ..errors import ProblemError
-from ..problem import check_order
-from ..result import Parameterization
+from ..topp.result import Parameterization
 from . import _inner
 from .families import (
     DEFAULT_FAMILY,
@@ -435,7 +434,7 @@ def objective(problem, order, family=DEFAULT_FAMILY, *, n_grid: int = 200,
     ``objective(...).time(x)`` solves the inner program at variables ``x`` (start:
     ``.family.x0``); ``.gradient(trial)`` is dT/dx from its duals.
     """
-    idx = check_order(order, problem.n_points)
+    idx = as_permutation("order", order, problem.n_points)
     points = problem.config_points(configs)[idx]
     fam = Family(points, as_spec(family, init))
     return ShapeObjective(problem, points, fam, _inner.default_counts(fam.knots0, n_grid),
@@ -503,12 +502,13 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
     Parameterization
         The package's own convex solve on the best path found; the path is
         ``result.discretization.timing.path`` (a ``PiecewiseCubicPath``, or a
-        ``PolynomialPath`` with the same interface), ``result.extra["shape"]`` the report
-        (:class:`ShapeReport` as a dict), ``result.extra["order"]`` the order. Infeasible:
+        ``PolynomialPath`` with the same interface; also ``result.path``),
+        ``result.extra["shape"]`` the report (:class:`ShapeReport` as a dict),
+        ``result.order`` the order. Infeasible:
         ``status == "infeasible"`` with phase 1's best limit scale in the message.
     """
     t0 = time.perf_counter()
-    idx = check_order(order, problem.n_points)
+    idx = as_permutation("order", order, problem.n_points)
     points = problem.config_points(configs)[idx]
     as_choice("scheme", scheme, ("hull", "endpoints", "interpolation", "collocation",
                                  "midpoint"))
@@ -534,9 +534,8 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
         disc = _inner.discretize(_inner.timing_problem(problem, path),
                                  _inner.grid_with_counts(path.knots, counts), scheme)
         res = _inner.certified(disc)
-        res.extra["order"] = extra_order
-        res.extra["shape"] = {"family": None, "preset": shape}
-        return res
+        return replace(res, order=extra_order, configs=_configs(configs),
+                       extra={**res.extra, "shape": {"family": None, "preset": shape}})
 
     spec = as_spec(family, init)
     fam = Family(points, spec)
@@ -627,8 +626,10 @@ def optimize_shape(problem, order, *, family=DEFAULT_FAMILY, shape: str | None =
     report.x = cur.x
     report.grid_counts = [int(c) for c in np.diff(res.discretization.grid.knot_index)]
     report.wall_time = time.perf_counter() - t0
-    res.extra["order"] = extra_order
-    res.extra["shape"] = report.as_dict()
-    if not res.success:
-        res.message = f"{res.message}; shape: {report.message}"
-    return res
+    message = res.message if res.success else f"{res.message}; shape: {report.message}"
+    return replace(res, order=extra_order, configs=_configs(configs), message=message,
+                   extra={**res.extra, "shape": report.as_dict()})
+
+
+def _configs(configs):
+    return None if configs is None else [int(k) for k in configs]

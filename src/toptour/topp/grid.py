@@ -85,3 +85,29 @@ def _make_grid(knot_bytes: bytes, n_grid: int) -> Grid:
         arr.flags.writeable = False
     return Grid(s=s, segment=segment, knot_index=knot_index)
 
+
+def grid_from_counts(knots, counts) -> Grid:
+    """A grid with ``counts[i]`` uniform intervals on segment ``i`` (knots exact).
+
+    Parameters
+    ----------
+    knots : array (n_c,)
+        Increasing, from 0 to 1.
+    counts : int array (n_c - 1,), each >= 1
+    """
+    knots = np.asarray(knots, dtype=float)
+    counts = np.asarray(counts, dtype=int)
+    n_seg = knots.size - 1
+    if counts.shape != (n_seg,) or np.any(counts < 1):
+        raise ProblemError(f"counts: expected {n_seg} interval counts >= 1, got "
+                           f"{counts.tolist()}")
+    if int(counts.sum()) > MAX_INTERVALS:
+        raise ProblemError(f"counts: {int(counts.sum())} intervals is more than toptour builds "
+                           f"({MAX_INTERVALS})")
+    u = [np.arange(c) / c for c in counts]
+    s = np.concatenate([knots[i] + (knots[i + 1] - knots[i]) * u[i] for i in range(n_seg)]
+                       + [knots[-1:]])
+    segment = np.repeat(np.arange(n_seg), counts)
+    knot_index = np.concatenate([[0], np.cumsum(counts)])
+    s[knot_index] = knots
+    return Grid(s=s, segment=segment, knot_index=knot_index)

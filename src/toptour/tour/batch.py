@@ -16,17 +16,22 @@ from ..topp.registry import InnerSettings
 
 def evaluate_one(state, order) -> dict:
     """Evaluate one order; a JSON-able summary (never raises for infeasibility)."""
-    problem, inner = state
-    result = problem.evaluate(order, method=inner.method, n_grid=inner.n_grid,
-                              scheme=inner.scheme, **inner.option_dict)
+    problem, inner, shape, shape_options = state
+    if shape is None:
+        result = problem.evaluate(order, method=inner.method, n_grid=inner.n_grid,
+                                  scheme=inner.scheme, **inner.option_dict)
+    else:
+        result = problem.evaluate(order, n_grid=inner.n_grid, scheme=inner.scheme, shape=shape,
+                                  shape_options=shape_options or None)
     out = result.summary()
     out["order"] = [int(i) for i in order]
     return out
 
 
 def evaluate_orders(problem, orders: Iterable, inner: InnerSettings,
-                    workers: int | None = None,
-                    scheduler: str | None = None) -> Iterator[tuple[int, dict]]:
+                    workers: int | None = None, scheduler: str | None = None,
+                    shape: str | None = None,
+                    shape_options: dict | None = None) -> Iterator[tuple[int, dict]]:
     """Yield ``(i, summary)`` for each ``orders[i]``, in completion order.
 
     Parameters
@@ -38,11 +43,14 @@ def evaluate_orders(problem, orders: Iterable, inner: InnerSettings,
         Local processes (default: all cores); 1 evaluates in this process.
     scheduler : str, optional
         A Dask scheduler address (``tcp://host:port``): evaluate on that cluster instead.
+    shape, shape_options : optional
+        The path of every order (see :meth:`TraversalProblem.evaluate`).
     """
     workers = resolve_workers(workers)
     if isinstance(orders, (list, tuple)) and len(orders) <= 1:
         workers = 1
-    with Executor((problem, inner), workers, scheduler=scheduler) as ex:
+    state = (problem, inner, shape, dict(shape_options or {}))
+    with Executor(state, workers, scheduler=scheduler) as ex:
         yield from ex.stream(evaluate_one, ([int(i) for i in o] for o in orders))
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .._validate import as_choice, as_float_array
+from .._validate import as_choice, as_float_array, as_permutation
 from ..constraints.limits import Limits
 from ..errors import ProblemError
 from ..model.path import PATH_KINDS, make_path
@@ -16,31 +16,13 @@ from ..topp.timing import TimingProblem
 
 
 def check_order(order, n_points: int) -> np.ndarray:
-    """``order`` as an int array; must be a permutation of ``0 .. n_points - 1``.
+    """``order`` as an int array; must be a permutation of ``0 .. n_points - 1``
+    (:func:`toptour._validate.as_permutation`)."""
+    return as_permutation("order", order, n_points)
 
-    Booleans are refused (``[False, True, 2]`` is not the order ``[0, 1, 2]``).
-    """
-    if isinstance(order, (list, tuple)) and any(
-            isinstance(i, (bool, np.bool_)) for i in order):
-        raise ProblemError(f"order: indices must be integers, not booleans: {list(order)!r}")
-    try:
-        arr = np.asarray(order)
-    except Exception:  # noqa: BLE001 - anything unconvertible is a bad order
-        raise ProblemError(f"order: expected a sequence of point indices, got {order!r}") from None
-    if arr.dtype == bool:
-        raise ProblemError(f"order: indices must be integers, not booleans: {arr.tolist()}")
-    if arr.ndim != 1 or arr.size != n_points:
-        raise ProblemError(
-            f"order: expected {n_points} point indices, got shape {arr.shape}: {arr.tolist()}")
-    if arr.size and not np.issubdtype(arr.dtype, np.integer):
-        if not np.issubdtype(arr.dtype, np.floating) or np.any(arr != np.round(arr)):
-            raise ProblemError(f"order: indices must be integers, got {arr.tolist()}")
-        arr = arr.astype(int)
-    if sorted(arr.tolist()) != list(range(n_points)):
-        raise ProblemError(
-            f"order: must be a permutation of 0..{n_points - 1} (0-based point indices), "
-            f"got {arr.tolist()}")
-    return arr.astype(int)
+
+#: the ``shape=`` values of :meth:`TraversalProblem.evaluate`
+SHAPES = ("uniform", "chord", "centripetal", "optimize")
 
 
 @dataclass(frozen=True, eq=False)
@@ -239,7 +221,8 @@ class TraversalProblem:
                              knot_speed=self.knot_speed)
 
     def evaluate(self, order, method: str = "convex", n_grid: int = 200,
-                 scheme: str | None = None, *, configs=None, **options):
+                 scheme: str | None = None, *, configs=None, shape: str | None = None,
+                 shape_options: dict | None = None, **options):
         """Minimum traversal time along the path through the points in ``order``.
 
         Parameters
@@ -254,7 +237,13 @@ class TraversalProblem:
         scheme : str, optional
             Default: the method's own ("hull" for convex, "interpolation" for toppra).
         configs : sequence of int (n_c,), optional
-            Configuration index per point (see ``configurations``); default ``points``.
+            Configuration per point (see ``configurations``); default ``points``.
+        shape : str, optional
+            The path through the points: None (default) the problem's own (``path=``, the
+            paper's Hermite spline on uniform knots); ``"uniform"``, ``"chord"``,
+            ``"centripetal"``: the paper's Hermite path on those knots; ``"optimize"``: the
+            shape optimised for this order (:func:`toptour.optimize_shape`, the convex
+            inner method), with ``shape_options`` passed to it.
         **options
             The inner method's options (e.g. ``tol``; ``backend="cvxpy"`` for convex).
 
@@ -262,10 +251,30 @@ class TraversalProblem:
         -------
         toptour.topp.Parameterization
             Certified; infeasible orders are results with ``status == "infeasible"``;
-            ``order`` and ``configs`` record what was evaluated.
+            ``order`` and ``configs`` record what was evaluated, ``path`` the path timed.
         """
         order = check_order(order, self.n_points)
+        if shape is not None:
+            return self._shaped(order, shape, method, n_grid, scheme, configs,
+                                shape_options or {}, options)
+        if shape_options:
+            raise ProblemError("shape_options: given without a shape (shape='optimize')")
         result = solve(self.timing(order, configs), method=method, n_grid=n_grid,
                        scheme=scheme, **options)
         return replace(result, order=[int(i) for i in order],
                        configs=None if configs is None else [int(k) for k in configs])
+
+    def _shaped(self, order, shape, method, n_grid, scheme, configs, shape_options, options):
+        from ..shape import optimize_shape
+
+        as_choice("shape", shape, SHAPES)
+        if method != "convex" or options:
+            raise ProblemError(f"shape: {shape!r} is timed by the convex inner method without "
+                               f"options; got method={method!r}, options {sorted(options)}")
+        if shape == "optimize":
+            return optimize_shape(self, order, n_grid=n_grid, scheme=scheme or "hull",
+                                  configs=configs, **shape_options)
+        if shape_options:
+            raise ProblemError(f"shape_options: only for shape='optimize', got shape={shape!r}")
+        return optimize_shape(self, order, shape=shape, n_grid=n_grid,
+                              scheme=scheme or "hull", configs=configs)

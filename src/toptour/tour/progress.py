@@ -53,6 +53,11 @@ class Progress:
         self._bar.set_postfix(post, refresh=False)
         self._bar.update(n)
 
+    def set_done(self, n: int) -> None:
+        """Move the bar to ``n`` done (for callbacks that report a running count)."""
+        if self._bar is not None:
+            self._bar.update(n - self._bar.n)
+
     def set_total(self, total: int) -> None:
         if self._bar is not None:
             self._bar.total = total

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -14,6 +15,7 @@ from .evaluator import make_evaluator
 from .problem import TraversalProblem
 from .progress import Progress
 from .result import SearchResult
+from .shaped import ShapeStage, shape_stage
 
 
 def _rng(seed):
@@ -29,7 +31,8 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
            workers=None, *, scheme: str | None = None, inner: str = "convex",
            inner_options: dict | None = None, progress=None, symmetry="auto",
            mp_context: str | None = None, cache=None, scheduler: str | None = None,
-           options: dict | None = None, **method_options) -> SearchResult:
+           options: dict | None = None, shape: str | None = None,
+           shape_options: dict | None = None, **method_options) -> SearchResult:
     """Search the visiting order (and configurations) of least traversal time.
 
     Parameters
@@ -71,6 +74,12 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
         The searcher's options (its options type, e.g.
         :class:`toptour.tour.searchers.ga.GaOptions`); they may also be given as keywords.
         Every searcher takes ``time_limit`` (s) and ``max_evaluations``.
+    shape : {None, "optimize"}
+        ``"optimize"``: after the search (on the paper's path), shape the best orders
+        (:mod:`toptour.tour.shaped`: a pool ranked by a cheap shaping, the best ``k`` shaped
+        fully) and return the fastest shaped one; ``shape_options``: ``pool`` (20), ``k``
+        (3), ``cheap_iter`` (3) and :func:`toptour.optimize_shape` options (e.g.
+        ``time_limit`` per order). The fixed-shape answer is in ``extra["fixed_shape"]``.
 
     Returns
     -------
@@ -83,6 +92,13 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
     searcher = searchers.get(method)
     opts = searcher.make_options({**(options or {}), **method_options})
     rng, seed_out = _rng(seed)
+    if shape is not None and shape != "optimize":
+        raise ProblemError(f"shape: toptour.search takes shape=None or 'optimize', got "
+                           f"{shape!r} (a preset shape: evaluate orders with "
+                           f"TraversalProblem.evaluate(order, shape=...))")
+    stage = ShapeStage.create(shape_options) if shape else None
+    if shape_options and not shape:
+        raise ProblemError("shape_options: given without shape='optimize'")
     n_grid = as_int("n_grid", n_grid, minimum=1)
     if inner_options is not None and not isinstance(inner_options, dict):
         raise ProblemError(f"inner_options: expected a dict, got {type(inner_options).__name__}")
@@ -96,11 +112,34 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
                                   budget=budget)
     try:
         out = searcher.run(ctx, opts)
+        shaped = None
+        if stage is not None and out.tour is not None and np.isfinite(out.best):
+            shaped = shape_stage(evaluator, out.tour, stage, progress=bar)
     finally:
         bar.close()
         evaluator.executor.close()
-    return _result(problem, searcher, out, evaluator, inner_settings, sym_reason, budget,
-                   seed_out, time.perf_counter() - t_start)
+    res = _result(problem, searcher, out, evaluator, inner_settings, sym_reason, budget,
+                  seed_out, time.perf_counter() - t_start)
+    return res if stage is None else _with_shape(res, shaped, evaluator,
+                                                 time.perf_counter() - t_start)
+
+
+def _with_shape(res: SearchResult, shaped, evaluator, wall) -> SearchResult:
+    """The search's result with the shaped best in place of the fixed-shape one."""
+    extra = dict(res.extra)
+    extra["fixed_shape"] = {"order": res.order, "configs": res.configs,
+                            "duration": res.duration, "status": res.status}
+    if shaped is None:
+        extra["shape"] = {"message": "no feasible order to shape"}
+        return replace(res, extra=extra, wall_time=wall)
+    extra["shape"] = shaped["report"]
+    if shaped["result"] is None:
+        return replace(res, extra=extra, wall_time=wall)
+    r = shaped["result"]
+    return replace(res, order=list(r.order), configs=r.configs, duration=float(r.duration),
+                   result=r, status="feasible", gap=None, extra=extra, wall_time=wall,
+                   n_evaluations=evaluator.n_evaluations, n_distinct=evaluator.n_distinct,
+                   n_cache_hits=evaluator.n_cache_hits)
 
 
 def _result(problem, searcher, out, evaluator, inner, sym_reason, budget, seed,
