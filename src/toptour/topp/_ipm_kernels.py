@@ -1,0 +1,652 @@
+"""Compiled loops of :mod:`toptour.topp.ipm` (numba, on-disk cache).
+
+Everything here works on the *internal* program of :func:`toptour.topp.ipm.solve_ipm`: grid
+values ``x`` (N+1,) in internal units, rows ``p_e x_{k_e} + q_e x_{k_e+1} <= r_e`` with the
+prescribed values already substituted (``p_e = 0`` where ``x_{k_e}`` is prescribed, likewise
+``q_e``) and the rows sorted by interval (``ptr`` (N+1,): rows of interval k are
+``ptr[k]:ptr[k+1]``). Without numba the same functions run as plain Python (slow, correct).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    from numba import njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    HAVE_NUMBA = False
+
+    def njit(*args, **kwargs):
+        if args and callable(args[0]):
+            return args[0]
+        return lambda f: f
+
+
+INF = np.inf
+
+# status codes of _ipm
+IPM_OPTIMAL = 0
+IPM_MAX_ITER = 1
+IPM_STALLED = 2
+IPM_NUMERICAL = 3
+
+
+# -- objective --------------------------------------------------------------------------------
+@njit(cache=True)
+def objective(x, ds):
+    """T(x) = sum_k 2 ds_k / (sqrt(x_k) + sqrt(x_{k+1})) (inf where both ends are 0)."""
+    N = ds.size
+    T = 0.0
+    for k in range(N):
+        w = math.sqrt(max(x[k], 0.0)) + math.sqrt(max(x[k + 1], 0.0))
+        if w <= 0.0:
+            return INF
+        T += 2.0 * ds[k] / w
+    return T
+
+
+@njit(cache=True)
+def _derivatives(x, ds, free, g, hd, ho):
+    """Gradient g (N+1,) and tridiagonal Hessian (hd (N+1,), ho (N,)) of T at x (free only)."""
+    N = ds.size
+    g[:] = 0.0
+    hd[:] = 0.0
+    ho[:] = 0.0
+    T = 0.0
+    for k in range(N):
+        u = math.sqrt(x[k])
+        v = math.sqrt(x[k + 1])
+        w = u + v
+        d = ds[k]
+        T += 2.0 * d / w
+        w2 = w * w
+        w3 = w2 * w
+        if free[k]:
+            g[k] -= d / (u * w2)
+            hd[k] += d * (w + 2.0 * u) / (2.0 * u * u * u * w3)
+        if free[k + 1]:
+            g[k + 1] -= d / (v * w2)
+            hd[k + 1] += d * (w + 2.0 * v) / (2.0 * v * v * v * w3)
+        if free[k] and free[k + 1]:
+            ho[k] = d / (u * v * w3)
+    return T
+
+
+# -- banded algebra -----------------------------------------------------------------------------
+@njit(cache=True)
+def _ldl(md, mo, dd, ll):
+    """LDL^T of the SPD tridiagonal (md (n,), mo (n-1,)): D in dd, unit-lower L in ll."""
+    n = md.size
+    dd[0] = md[0]
+    for i in range(1, n):
+        li = mo[i - 1] / dd[i - 1]
+        ll[i - 1] = li
+        dd[i] = md[i] - li * mo[i - 1]
+        if not dd[i] > 0.0:
+            return False
+    return dd[0] > 0.0
+
+
+@njit(cache=True)
+def _ldl_solve(dd, ll, b):
+    """Solve (L D L^T) x = b in place."""
+    n = dd.size
+    for i in range(1, n):
+        b[i] -= ll[i - 1] * b[i - 1]
+    for i in range(n):
+        b[i] /= dd[i]
+    for i in range(n - 2, -1, -1):
+        b[i] -= ll[i] * b[i + 1]
+
+
+# -- the interior-point method ------------------------------------------------------------------
+@njit(cache=True, fastmath={'nsz', 'arcp', 'contract', 'afn', 'reassoc'})
+def ipm(ds, free, ptr, p, q, r, x, s, y, z, tol, max_iter, hist):
+    """Mehrotra predictor-corrector on  min T(x)  s.t.  G x + s = r, s >= 0, x_free >= 0.
+
+    Rows sorted by interval (``ptr``). ``x, s, y, z`` hold the start (strictly positive where
+    they apply) and are updated in place. The Newton system reduced to x is tridiagonal,
+    ``(H + G^T (Y/S) G + Z/X) dx = rhs``: one LDL^T per iteration, two solves. Three passes
+    over the rows per iteration (assembly, predictor, corrector); the update of s, y is fused
+    into the next assembly.
+
+    Returns
+    -------
+    (status, iterations, T, res_p, res_d, gap)
+        Residuals relative: ``max|G x + s - r| / (1 + max|r|)``,
+        ``max|grad T + G^T y - z| / (1 + max|grad T|)`` and ``(s.y + x.z) / T``.
+        ``hist`` (max_iter + 1, 4) receives (mu, res_p, res_d, alpha) per iteration.
+    """
+    n1 = x.size
+    N = n1 - 1
+    L = p.size
+    nfree = 0
+    for i in range(n1):
+        if free[i]:
+            nfree += 1
+        else:
+            z[i] = 0.0
+    m = max(L + nfree, 1)
+    g = np.empty(n1)
+    hd = np.empty(n1)
+    ho = np.empty(N)
+    md = np.empty(n1)
+    mo = np.empty(N)
+    dd = np.empty(n1)
+    ll = np.empty(N)
+    # per-interval sums (index k): left end uses *_p, right end *_q
+    sy_p = np.empty(N)
+    sy_q = np.empty(N)
+    sw_p = np.empty(N)
+    sw_q = np.empty(N)
+    si_p = np.empty(N)
+    si_q = np.empty(N)
+    sc_p = np.empty(N)
+    sc_q = np.empty(N)
+    rp = np.empty(L)
+    dv = np.empty(L)
+    inv = np.empty(L)
+    cc = np.empty(L)
+    dsl = np.zeros(L)
+    dy = np.zeros(L)
+    b = np.empty(n1)
+    dx_a = np.empty(n1)
+    dz_a = np.empty(n1)
+    dx = np.empty(n1)
+    dz = np.empty(n1)
+    rnorm = 0.0
+    for e in range(L):
+        rnorm = max(rnorm, abs(r[e]))
+    status = IPM_MAX_ITER
+    it = 0
+    T = 0.0
+    alpha = 0.0
+    res_p = INF
+    res_d = INF
+    gap = INF
+    for it in range(max_iter + 1):
+        T = _derivatives(x, ds, free, g, hd, ho)
+        # -- pass A: update s, y; residuals; Newton matrix; sums -----------------------
+        for i in range(n1):
+            md[i] = hd[i] + (z[i] / x[i] if free[i] else 0.0)
+        comp = 0.0
+        rpmax = 0.0
+        for k in range(N):
+            xk = x[k]
+            xk1 = x[k + 1]
+            a_yp = 0.0
+            a_yq = 0.0
+            a_pp = 0.0
+            a_qq = 0.0
+            a_pq = 0.0
+            a_wp = 0.0
+            a_wq = 0.0
+            a_ip = 0.0
+            a_iq = 0.0
+            for e in range(ptr[k], ptr[k + 1]):
+                se = s[e] + alpha * dsl[e]
+                ye = y[e] + alpha * dy[e]
+                s[e] = se
+                y[e] = ye
+                pe = p[e]
+                qe = q[e]
+                rpe = pe * xk + qe * xk1 + se - r[e]
+                rp[e] = rpe
+                rpmax = max(rpmax, abs(rpe))
+                ie = 1.0 / se
+                inv[e] = ie
+                de = ye * ie
+                dv[e] = de
+                comp += se * ye
+                a_yp += pe * ye
+                a_yq += qe * ye
+                a_pp += de * pe * pe
+                a_qq += de * qe * qe
+                a_pq += de * pe * qe
+                we = de * rpe
+                a_wp += pe * we
+                a_wq += qe * we
+                a_ip += pe * ie
+                a_iq += qe * ie
+            sy_p[k] = a_yp
+            sy_q[k] = a_yq
+            sw_p[k] = a_wp
+            sw_q[k] = a_wq
+            si_p[k] = a_ip
+            si_q[k] = a_iq
+            md[k] += a_pp
+            md[k + 1] += a_qq
+            mo[k] = ho[k] + a_pq
+        res_d = 0.0
+        gnorm = 0.0
+        for i in range(n1):
+            if free[i]:
+                gty = (sy_p[i] if i < N else 0.0) + (sy_q[i - 1] if i > 0 else 0.0)
+                res_d = max(res_d, abs(g[i] + gty - z[i]))
+                gnorm = max(gnorm, abs(g[i]))
+                comp += x[i] * z[i]
+            else:
+                md[i] = 1.0
+                if i < N:
+                    mo[i] = 0.0
+                if i > 0:
+                    mo[i - 1] = 0.0
+        mu = comp / m
+        res_p = rpmax / (1.0 + rnorm)
+        res_d /= 1.0 + gnorm
+        gap = comp / T
+        hist[it, 0] = mu
+        hist[it, 1] = res_p
+        hist[it, 2] = res_d
+        if res_p <= tol and res_d <= tol and gap <= tol:
+            status = IPM_OPTIMAL
+            break
+        if it == max_iter:
+            break
+        if not _ldl(md, mo, dd, ll):
+            status = IPM_NUMERICAL
+            break
+        # -- predictor: M dx = -grad - G^T (D rp) ----------------------------------------
+        for i in range(n1):
+            if free[i]:
+                b[i] = -g[i] - ((sw_p[i] if i < N else 0.0) + (sw_q[i - 1] if i > 0 else 0.0))
+            else:
+                b[i] = 0.0
+        _ldl_solve(dd, ll, b)
+        ap = 1.0
+        ad = 1.0
+        c1 = 0.0
+        c2 = 0.0
+        for i in range(n1):
+            if free[i]:
+                dxi = b[i]
+                dx_a[i] = dxi
+                dzi = -z[i] - z[i] / x[i] * dxi
+                dz_a[i] = dzi
+                if dxi < 0.0:
+                    ap = min(ap, -x[i] / dxi)
+                if dzi < 0.0:
+                    ad = min(ad, -z[i] / dzi)
+                c1 += x[i] * dzi + dxi * z[i]
+                c2 += dxi * dzi
+            else:
+                dx_a[i] = 0.0
+                dz_a[i] = 0.0
+        # -- pass B: affine s, y directions ------------------------------------------------
+        for k in range(N):
+            dxk = dx_a[k]
+            dxk1 = dx_a[k + 1]
+            a_cp = 0.0
+            a_cq = 0.0
+            for e in range(ptr[k], ptr[k + 1]):
+                dse = -rp[e] - (p[e] * dxk + q[e] * dxk1)
+                dye = -y[e] - dv[e] * dse
+                if dse < 0.0:
+                    ap = min(ap, -s[e] / dse)
+                if dye < 0.0:
+                    ad = min(ad, -y[e] / dye)
+                ce = dse * dye
+                cc[e] = ce
+                c1 += s[e] * dye + dse * y[e]
+                c2 += ce
+                ci = ce * inv[e]
+                a_cp += p[e] * ci
+                a_cq += q[e] * ci
+            sc_p[k] = a_cp
+            sc_q[k] = a_cq
+        a_aff = min(ap, ad)
+        mu_a = (comp + a_aff * c1 + a_aff * a_aff * c2) / m
+        sigma = min(max(mu_a / mu, 0.0), 1.0) ** 3
+        smu = sigma * mu
+        # -- corrector ------------------------------------------------------------------------
+        for i in range(n1):
+            if free[i]:
+                lp = i < N
+                rq = i > 0
+                b[i] = (-g[i]
+                        - ((sw_p[i] if lp else 0.0) + (sw_q[i - 1] if rq else 0.0))
+                        + ((sc_p[i] if lp else 0.0) + (sc_q[i - 1] if rq else 0.0))
+                        - smu * ((si_p[i] if lp else 0.0) + (si_q[i - 1] if rq else 0.0))
+                        - (dx_a[i] * dz_a[i] - smu) / x[i])
+            else:
+                b[i] = 0.0
+        _ldl_solve(dd, ll, b)
+        ap = INF
+        ad = INF
+        for i in range(n1):
+            if free[i]:
+                dxi = b[i]
+                dx[i] = dxi
+                dzi = (-(x[i] * z[i] + dx_a[i] * dz_a[i] - smu) - z[i] * dxi) / x[i]
+                dz[i] = dzi
+                if dxi < 0.0:
+                    ap = min(ap, -x[i] / dxi)
+                if dzi < 0.0:
+                    ad = min(ad, -z[i] / dzi)
+            else:
+                dx[i] = 0.0
+                dz[i] = 0.0
+        # -- pass C: corrected s, y directions ------------------------------------------
+        for k in range(N):
+            dxk = dx[k]
+            dxk1 = dx[k + 1]
+            for e in range(ptr[k], ptr[k + 1]):
+                dse = -rp[e] - (p[e] * dxk + q[e] * dxk1)
+                dye = -y[e] - (cc[e] - smu) * inv[e] - dv[e] * dse
+                dsl[e] = dse
+                dy[e] = dye
+                if dse < 0.0:
+                    ap = min(ap, -s[e] / dse)
+                if dye < 0.0:
+                    ad = min(ad, -y[e] / dye)
+        alpha = min(1.0, 0.99 * min(ap, ad))
+        hist[it, 3] = alpha
+        for i in range(n1):
+            if free[i]:
+                x[i] += alpha * dx[i]
+                z[i] += alpha * dz[i]
+    return status, it, T, res_p, res_d, gap
+
+
+# -- controllable sets (exact feasibility) ----------------------------------------------------
+# A "line" j of a level is row j divided by |p_j|: (+-x) + A_j t <= B_j, the sign + for rows
+# with p > 0 (upper bounds on x), - for p < 0 (lower bounds); index -1 is x >= 0 (A = B = 0).
+# t-bound provenance kinds:
+T_BOUND = 0  # the bound of C[k+1] itself
+T_ROW = 1    # a row with p = 0
+T_PAIR = 2   # x eliminated from an upper row and a lower row (or x >= 0)
+T_NONE = 3   # t prescribed (substituted): no t in the rows
+
+
+@njit(cache=True)
+def _max_min_lines(js, nj, A, B, T1, T2):
+    """max over t in [T1, T2] of h(t) = min_j (B_j - A_j t), lines ``js[:nj]``.
+
+    Returns (value, mode, j1, j2): mode 0 crossing of j1 (A > 0) and j2 (A <= 0); 1 the end
+    T2 with j1 (A <= 0); 2 the end T1 with j1 (A > 0); 3 T2 = inf and a flat j1; 4 unbounded.
+    """
+    if nj == 0:
+        return INF, 4, -1, -1
+    if T2 == INF:
+        cur = js[0]
+        for jj in range(1, nj):
+            j = js[jj]
+            if A[j] > A[cur] or (A[j] == A[cur] and B[j] < B[cur]):
+                cur = j
+        if A[cur] < 0.0:
+            return INF, 4, -1, -1
+        if A[cur] == 0.0:
+            return B[cur], 3, cur, -1
+        t = INF
+    else:
+        t = T2
+        cur = js[0]
+        vcur = B[cur] - A[cur] * t
+        for jj in range(1, nj):
+            j = js[jj]
+            v = B[j] - A[j] * t
+            if v < vcur or (v == vcur and A[j] < A[cur]):
+                cur = j
+                vcur = v
+        if A[cur] <= 0.0:
+            return vcur, 1, cur, -1
+    prev = -1
+    for _ in range(nj + 1):
+        # cur has A > 0: h increases to the left; next breakpoint to the left
+        best = -INF
+        nxt = -1
+        for jj in range(nj):
+            j = js[jj]
+            if A[j] < A[cur]:
+                tc = (B[cur] - B[j]) / (A[cur] - A[j])
+                if tc > best or (tc == best and nxt >= 0 and A[j] < A[nxt]):
+                    best = tc
+                    nxt = j
+        if nxt < 0 or best <= T1:
+            return B[cur] - A[cur] * T1, 2, cur, -1
+        prev = cur
+        cur = nxt
+        t = min(best, t)
+        if A[cur] <= 0.0:
+            return B[cur] - A[cur] * t, 0, prev, cur
+    return B[cur] - A[cur] * t, 0, prev, cur
+
+
+@njit(cache=True)
+def _level(k, ptr, p, q, r, x_free, t_free, tl, tu, margin, A, B, up, lw):
+    """One level of the backward pass: the projection on x = a_k of the interval's polygon.
+
+    Constraints: rows of interval k (substituted), t = a_{k+1} in [tl, tu] (if ``t_free``),
+    x >= 0 (if ``x_free``; else x is substituted and absent). ``A, B`` (L,) and ``up, lw``
+    (scratch index arrays) are work space. A t-range empty by less than ``margin`` (relative)
+    is taken as the single point between (rounding, not a proof).
+
+    Returns (ok, T1, T2, k1, e11, e12, k2, e21, e22, lo, lo_mode, lo_j1, lo_j2, hi, hi_mode,
+    hi_j1, hi_j2): ok False when the t-range is empty (T1 > T2) or a pair of rows contradicts
+    (then k1 = -1, e11, e12 the pair). (k, e1, e2) is the provenance of T1 and T2.
+    """
+    if t_free:
+        T1, T2 = tl, tu
+        k1, k2 = T_BOUND, T_BOUND
+    else:
+        T1, T2 = 0.0, 0.0
+        k1, k2 = T_NONE, T_NONE
+    e11 = e12 = e21 = e22 = -1
+    nu = 0
+    nl = 0
+    for e in range(ptr[k], ptr[k + 1]):
+        pe = p[e]
+        qe = q[e]
+        if pe > 0.0:
+            A[e] = qe / pe
+            B[e] = r[e] / pe
+            up[nu] = e
+            nu += 1
+        elif pe < 0.0:
+            A[e] = -qe / pe
+            B[e] = -r[e] / pe
+            lw[nl] = e
+            nl += 1
+        elif qe > 0.0:
+            v = r[e] / qe
+            if v < T2:
+                T2, k2, e21, e22 = v, T_ROW, e, -1
+        elif qe < 0.0:
+            v = r[e] / qe
+            if v > T1:
+                T1, k1, e11, e12 = v, T_ROW, e, -1
+    if x_free:
+        # pairs: x <= B_u - A_u t  and  x >= -B_l + A_l t  (lines of lw are -x + A t <= B)
+        for ii in range(nu):
+            u = up[ii]
+            for jj in range(nl + 1):
+                if jj < nl:
+                    l = lw[jj]
+                    c = A[u] + A[l]
+                    d = B[u] + B[l]
+                else:
+                    l = -1
+                    c = A[u]
+                    d = B[u]
+                if c > 0.0:
+                    if d < T2 * c:
+                        T2, k2, e21, e22 = d / c, T_PAIR, u, l
+                elif c < 0.0:
+                    if d < T1 * c:
+                        T1, k1, e11, e12 = d / c, T_PAIR, u, l
+                elif d < -margin * (abs(B[u]) + (abs(B[l]) if l >= 0 else 0.0)):
+                    return (False, T1, T2, -1, u, l, -1, -1, -1,
+                            0.0, 4, -1, -1, 0.0, 4, -1, -1)
+    if not T1 <= T2:
+        if T1 - T2 <= margin * max(abs(T1), abs(T2)):
+            T1 = T2 = 0.5 * (T1 + T2)
+        else:
+            return (False, T1, T2, k1, e11, e12, k2, e21, e22, 0.0, 4, -1, -1, 0.0, 4, -1, -1)
+    if not x_free:
+        return (True, T1, T2, k1, e11, e12, k2, e21, e22, 0.0, 4, -1, -1, 0.0, 4, -1, -1)
+    hi, hm, h1, h2 = _max_min_lines(up, nu, A, B, T1, T2)
+    # lower bound: max of (-x) over the lines of lw and x >= 0 (index -1 stands for it)
+    nlo, lm, l1, l2 = _max_min_lines(lw, nl, A, B, T1, T2)
+    if nl == 0 or nlo > 0.0:
+        lo, lm, l1, l2 = 0.0, 3, -1, -1
+    else:
+        lo = -nlo
+    if lo > hi:  # rounding: the polygon is a point
+        lo = hi
+    return (True, T1, T2, k1, e11, e12, k2, e21, e22, lo, lm, l1, l2, hi, hm, h1, h2)
+
+
+@njit(cache=True)
+def backward(ptr, p, q, r, free, fval, clo, chi, margin):
+    """Controllable sets C[k] = [clo[k], chi[k]]: the a_k from which the rows of intervals
+    k..N-1 can be met. Returns the interval at which a set became empty (-1: feasible).
+
+    See :func:`_level` for ``margin``.
+    """
+    n1 = free.size
+    N = n1 - 1
+    L = p.size
+    A = np.empty(L)
+    B = np.empty(L)
+    up = np.empty(L + 1, np.int64)
+    lw = np.empty(L + 1, np.int64)
+    if free[N]:
+        clo[N], chi[N] = 0.0, INF
+    else:
+        clo[N], chi[N] = fval[N], fval[N]
+    for k in range(N - 1, -1, -1):
+        res = _level(k, ptr, p, q, r, free[k], free[k + 1], clo[k + 1], chi[k + 1], margin,
+                     A, B, up, lw)
+        if not res[0]:
+            return k
+        if free[k]:
+            clo[k], chi[k] = res[9], res[13]
+        else:
+            clo[k], chi[k] = fval[k], fval[k]
+    return -1
+
+
+@njit(cache=True)
+def _add_line(y, j, p, mult):
+    """y += mult * row j / |p_j| (nothing for j = -1, the bound x >= 0)."""
+    if j >= 0:
+        y[j] += mult / abs(p[j])
+
+
+@njit(cache=True)
+def _add_tbound(y, kind, e1, e2, A, p, q, mult, upper):
+    """y += mult * (the rows behind a t-bound); returns True if it is C[k+1]'s own bound."""
+    if kind == T_BOUND:
+        return True
+    if kind == T_ROW:
+        y[e1] += mult / abs(q[e1])
+    elif kind == T_PAIR:
+        c = A[e1] + (A[e2] if e2 >= 0 else 0.0)
+        f = mult / abs(c)
+        _add_line(y, e1, p, f)
+        _add_line(y, e2, p, f)
+    return False
+
+
+@njit(cache=True)
+def farkas(ptr, p, q, r, free, clo, chi, k_fail, margin, y):
+    """A Farkas vector y >= 0 (L,) for an empty C[k_fail]: combining the rows with y gives
+    ``0 <= (negative number)`` up to terms in a >= 0 (so G_free^T y >= 0, r^T y < 0).
+
+    Built from the failing level's two contradicting t-bounds, each traced through the
+    levels k_fail + 1, ... that produced the bounds of C it used.
+    """
+    L = p.size
+    A = np.empty(L)
+    B = np.empty(L)
+    up = np.empty(L + 1, np.int64)
+    lw = np.empty(L + 1, np.int64)
+    y[:] = 0.0
+    k = k_fail
+    res = _level(k, ptr, p, q, r, free[k], free[k + 1], clo[k + 1], chi[k + 1], margin,
+                 A, B, up, lw)
+    if res[3] == -1:  # a contradicting pair of rows
+        _add_line(y, res[4], p, 1.0)
+        _add_line(y, res[5], p, 1.0)
+        return
+    # (t <= T2) + (-t <= -T1): 0 <= T2 - T1 < 0; chains: (level, side: 1 hi / 0 lo, mult)
+    chains_k = np.array([k + 1, k + 1])
+    chains_side = np.array([1, 0])
+    chains_mult = np.zeros(2)
+    if _add_tbound(y, res[6], res[7], res[8], A, p, q, 1.0, True):
+        chains_mult[0] = 1.0
+    if _add_tbound(y, res[3], res[4], res[5], A, p, q, 1.0, False):
+        chains_mult[1] = 1.0
+    for c in range(2):
+        j = chains_k[c]
+        side = chains_side[c]
+        mult = chains_mult[c]
+        while mult > 0.0 and j < free.size - 1 and free[j]:
+            res = _level(j, ptr, p, q, r, True, free[j + 1], clo[j + 1], chi[j + 1], margin,
+                         A, B, up, lw)
+            if side == 1:
+                mode, j1, j2 = res[14], res[15], res[16]
+            else:
+                mode, j1, j2 = res[10], res[11], res[12]
+            tmult = 0.0
+            tside = 1
+            if mode == 0:
+                a1, a2 = A[j1], (A[j2] if j2 >= 0 else 0.0)
+                _add_line(y, j1, p, mult * (-a2) / (a1 - a2))
+                _add_line(y, j2, p, mult * a1 / (a1 - a2))
+            elif mode == 1:  # end T2 with line j1: mult * (line + (-A) (t <= T2))
+                _add_line(y, j1, p, mult)
+                a1 = A[j1] if j1 >= 0 else 0.0
+                if -a1 > 0.0 and _add_tbound(y, res[6], res[7], res[8], A, p, q,
+                                              mult * (-a1), True):
+                    tmult, tside = mult * (-a1), 1
+            elif mode == 2:  # end T1 with line j1: mult * (line + A (-t <= -T1))
+                _add_line(y, j1, p, mult)
+                a1 = A[j1] if j1 >= 0 else 0.0
+                if a1 > 0.0 and _add_tbound(y, res[3], res[4], res[5], A, p, q,
+                                             mult * a1, False):
+                    tmult, tside = mult * a1, 0
+            elif mode == 3:
+                _add_line(y, j1, p, mult)
+            j += 1
+            side = tside
+            mult = tmult
+
+
+@njit(cache=True)
+def kkt(ds, free, k, p, q, r, a, y, z):
+    """T and relative KKT residuals of (a, y, z) for rows in any order (substituted).
+
+    Returns (T, primal, dual, gap) as documented on :class:`toptour.topp.ipm.IpmResult`.
+    """
+    n1 = a.size
+    N = n1 - 1
+    g = np.empty(n1)
+    hd = np.empty(n1)
+    ho = np.empty(N)
+    T = _derivatives(a, ds, free, g, hd, ho)
+    rnorm = 0.0
+    viol = 0.0
+    comp = 0.0
+    for e in range(k.size):
+        ke = k[e]
+        g[ke] += p[e] * y[e]
+        g[ke + 1] += q[e] * y[e]
+        rnorm = max(rnorm, abs(r[e]))
+        res = p[e] * a[ke] + q[e] * a[ke + 1] - r[e]
+        viol = max(viol, res)
+        comp += y[e] * abs(res)
+    gmax = 0.0
+    dual = 0.0
+    g0 = np.empty(n1)
+    _derivatives(a, ds, free, g0, hd, ho)
+    for i in range(n1):
+        if free[i]:
+            dual = max(dual, abs(g[i] - z[i]))
+            gmax = max(gmax, abs(g0[i]))
+            comp += a[i] * z[i]
+    return T, viol / (1.0 + rnorm), dual / (1.0 + gmax), comp / T

@@ -1,0 +1,351 @@
+"""A banded primal-dual interior-point solver for the convex inner program.
+
+The program (the same as :mod:`toptour.topp.convex` solves through Clarabel), in the scaled
+units of :func:`toptour.topp.convex.scaled_rows`: grid values ``a_k >= 0`` (k = 0..N), and
+
+    minimize    T(a) = sum_k 2 ds_k / (sqrt(a_k) + sqrt(a_{k+1}))
+    subject to  p_e a_{k_e} + q_e a_{k_e + 1} <= r_e      (rows e = 0..L-1)
+                a_i = prescribed                         (i in fixed_index)
+
+Every row couples one interval, and T is a sum of terms in (a_k, a_{k+1}), so the Newton
+system reduced to ``a`` is tridiagonal: one iteration costs O(L + N).
+
+Algorithm (:func:`solve_ipm`):
+
+1. Prescribed values are substituted (no variable, no barrier sits at ``a = 0``: the term
+   ``2 ds_0 / (0 + sqrt(a_1))`` is then smooth in the free ``a_1 > 0``).
+2. Exact feasibility by interval propagation (toppra's controllable sets): backwards from
+   ``k = N``, the set of ``a_k`` from which rows of intervals k..N-1 can be met is an interval,
+   the projection of a 2-D polygon. An empty set proves infeasibility; the two bounds that
+   contradict are traced back through the levels that produced them into a Farkas vector
+   ``y >= 0`` with ``G^T y >= 0`` on the free ``a`` and ``r^T y < 0``, checked before
+   "infeasible" is reported. The sets also give the scale of ``a``.
+3. Mehrotra predictor-corrector on the smooth program in ``x = a / scale`` with rows
+   normalized: Newton on the exact (tridiagonal) Hessian of T, slacks for the rows and
+   multipliers for ``x >= 0``; one LDL^T of the tridiagonal matrix per iteration. The loops
+   are compiled with numba (:mod:`._ipm_kernels`).
+4. "optimal" only when the relative primal and dual residuals and the relative gap
+   ``(s.y + a.z) / T`` are within ``tol``; these are recomputed in the given units.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _ipm_kernels as _k
+
+#: kernel status codes -> text
+_KERNEL = {_k.IPM_OPTIMAL: "converged", _k.IPM_MAX_ITER: "iteration limit",
+           _k.IPM_STALLED: "stalled", _k.IPM_NUMERICAL: "Newton matrix not positive definite"}
+
+#: relative width below which an empty t-range is taken as rounding, not as infeasibility
+_MARGIN = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Farkas:
+    """Proof of infeasibility: a combination of rows that reads ``0 <= negative``.
+
+    Attributes
+    ----------
+    y : array (L,)
+        Nonnegative row weights (the rows as given). With the prescribed ``a`` substituted,
+        ``sum_e y_e (p_e a_{k_e} + q_e a_{k_e+1}) >= 0`` for every ``a >= 0`` (the
+        combination's coefficients on the free ``a``, ``G_free^T y``, are >= 0) while
+        ``sum_e y_e (r_e - prescribed terms) = bound < 0``.
+    bound : float
+        ``sum_e y_e r'_e`` (units of the rows), negative.
+    interval : int
+        The interval at which the controllable set became empty (-1 for a row alone, or
+        an interval between two prescribed rests).
+    kind : str
+        ``"farkas"`` (rows combined), ``"row"`` (one row with both ends prescribed), or
+        ``"rest"`` (an interval whose both ends are prescribed at rest: no finite time).
+    """
+
+    y: np.ndarray
+    bound: float
+    interval: int
+    kind: str = "farkas"
+
+
+@dataclass(frozen=True, eq=False)
+class IpmResult:
+    """Result of :func:`solve_ipm`, in the units of the arrays given.
+
+    Attributes
+    ----------
+    status : {"optimal", "inaccurate", "infeasible", "solver_error"}
+    a : array (N + 1,) or None
+        The grid values (prescribed ones exact); None when infeasible or on error.
+    y : array (L,) or None
+        Row multipliers, >= 0, for the rows as given: ``dT/dr_e = -y_e``.
+    z : array (N + 1,) or None
+        Multipliers of ``a >= 0`` (0 at prescribed points).
+    objective : float
+        ``T(a)`` (units of ds / sqrt(a)); ``inf`` without a solution.
+    iterations : int
+    primal_residual, dual_residual, gap : float
+        ``max_e max(row_e(a) - r_e, 0) / (1 + max|r|)``; ``max_free |grad T + G^T y - z| /
+        (1 + max_free |grad T|)``; ``(sum_e y_e |r_e - row_e(a)| + a.z) / T``.
+    certificate : Farkas or None
+        For "infeasible".
+    scale : float
+        The internal unit of ``a`` (median of the finite controllable-set maxima).
+    message : str
+    times : dict
+        Seconds spent in "propagation", "ipm" and "total".
+    """
+
+    status: str
+    a: np.ndarray | None
+    y: np.ndarray | None
+    z: np.ndarray | None
+    objective: float
+    iterations: int
+    primal_residual: float
+    dual_residual: float
+    gap: float
+    certificate: Farkas | None
+    scale: float
+    message: str
+    times: dict
+
+
+@dataclass(frozen=True, eq=False)
+class CanonicalArrays:
+    """The inner program of a :class:`~toptour.timing.Discretization` as plain arrays.
+
+    ``ds`` (N,), rows ``k, p, q, r`` (L,) as :func:`~toptour.topp.convex.scaled_rows` gives
+    them (``a`` in units of ``sigma``), ``fixed_index`` (F,) and ``fixed_value`` (F,) in
+    units of ``sigma`` as well. Physical time is ``T / sqrt(sigma)``, physical ``a`` is
+    ``a * sigma``.
+    """
+
+    ds: np.ndarray
+    k: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+    r: np.ndarray
+    fixed_index: np.ndarray
+    fixed_value: np.ndarray
+    sigma: float
+
+    def args(self):
+        """Positional arguments of :func:`solve_ipm`."""
+        return (self.ds, self.k, self.p, self.q, self.r, self.fixed_index, self.fixed_value)
+
+
+def canonical_arrays(disc) -> CanonicalArrays:
+    """The one place that turns a Discretization into :func:`solve_ipm`'s arrays."""
+    from .convex import scaled_rows
+
+    sr = scaled_rows(disc)
+    return CanonicalArrays(ds=disc.grid.ds, k=sr.k, p=sr.p, q=sr.q, r=sr.rhs,
+                           fixed_index=np.asarray(disc.fixed_index),
+                           fixed_value=np.asarray(disc.fixed_value, dtype=float) / sr.sigma,
+                           sigma=sr.sigma)
+
+
+def _fail(status, message, t0, certificate=None, iterations=0, scale=1.0, times=None):
+    times = dict(times or {})
+    times["total"] = time.perf_counter() - t0
+    return IpmResult(status=status, a=None, y=None, z=None, objective=float("inf"),
+                     iterations=iterations, primal_residual=float("nan"),
+                     dual_residual=float("nan"), gap=float("nan"), certificate=certificate,
+                     scale=scale, message=message, times=times)
+
+
+def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
+              max_iter: int = 80, warm_start=None) -> IpmResult:
+    """Solve the inner program (module docstring) by a banded interior-point method.
+
+    Parameters
+    ----------
+    ds : array (N,)
+        Grid interval lengths (> 0).
+    k : int array (L,)
+        Interval of each row, in 0..N-1.
+    p, q, r : arrays (L,)
+        Rows ``p_e a_{k_e} + q_e a_{k_e+1} <= r_e``, finite.
+    fixed_index : int array (F,)
+        Grid points with prescribed ``a``.
+    fixed_value : array (F,)
+        Their values (>= 0), same units as ``a``.
+    tol : float
+        Relative tolerance on the primal and dual residuals and on the gap (the gap bounds
+        the error of T relative to the optimum: ``T - T* <= gap * T``).
+    max_iter : int
+    warm_start : None
+        Reserved; measured not to help (see the benchmark notes), ignored.
+
+    Returns
+    -------
+    IpmResult
+    """
+    del warm_start
+    t0 = time.perf_counter()
+    ds = np.ascontiguousarray(ds, dtype=float)
+    N = ds.size
+    n1 = N + 1
+    k = np.ascontiguousarray(k, dtype=np.int64)
+    p = np.ascontiguousarray(p, dtype=float)
+    q = np.ascontiguousarray(q, dtype=float)
+    r = np.ascontiguousarray(r, dtype=float)
+    L = k.size
+    fixed_index = np.asarray(fixed_index, dtype=np.int64)
+    fixed_value = np.asarray(fixed_value, dtype=float)
+    if N < 1 or np.any(ds <= 0):
+        raise ValueError(f"ds: need N >= 1 positive intervals, got {ds}")
+    if not (p.shape == q.shape == r.shape == (L,)):
+        raise ValueError(f"k, p, q, r: shapes differ ({k.shape}, {p.shape}, {q.shape}, "
+                         f"{r.shape})")
+    if L and (k.min() < 0 or k.max() >= N):
+        raise ValueError(f"k: row intervals must lie in 0..{N - 1}")
+    if fixed_value.shape != fixed_index.shape or np.any(fixed_value < 0):
+        raise ValueError("fixed_index, fixed_value: same shape and values >= 0 required")
+    free = np.ones(n1, dtype=bool)
+    free[fixed_index] = False
+    af = np.zeros(n1)
+    af[fixed_index] = fixed_value
+    # -- substitute prescribed values ----------------------------------------------------
+    fk = ~free[k]
+    fk1 = ~free[k + 1]
+    r2 = r - np.where(fk, p * af[k], 0.0) - np.where(fk1, q * af[k + 1], 0.0)
+    p2 = np.where(fk, 0.0, p)
+    q2 = np.where(fk1, 0.0, q)
+    const = (p2 == 0.0) & (q2 == 0.0)
+    if const.any():
+        scale_r = np.abs(r) + np.abs(p * af[k]) + np.abs(q * af[k + 1])
+        bad = np.flatnonzero(const & (r2 < -_MARGIN * scale_r))
+        if bad.size:
+            e = int(bad[0])
+            y = np.zeros(L)
+            y[e] = 1.0
+            return _fail("infeasible", f"infeasible: row {e} of interval {int(k[e])} fails "
+                         f"at the prescribed values ({r2[e]:.3g} < 0)", t0,
+                         Farkas(y=y, bound=float(r2[e]), interval=int(k[e]), kind="row"))
+    rest = ~free[:-1] & ~free[1:] & (af[:-1] == 0.0) & (af[1:] == 0.0)
+    if rest.any():
+        j = int(np.flatnonzero(rest)[0])
+        return _fail("infeasible", f"infeasible: interval {j} has both ends prescribed at "
+                     f"rest (no finite time)", t0,
+                     Farkas(y=np.zeros(L), bound=-np.inf, interval=j, kind="rest"))
+    act = np.flatnonzero(~const)
+    order = act[np.argsort(k[act], kind="stable")]
+    ks, ps, qs, rs = k[order], p2[order], q2[order], r2[order]
+    ptr = np.searchsorted(ks, np.arange(n1)).astype(np.int64)
+    # -- exact feasibility -------------------------------------------------------------------
+    clo = np.empty(n1)
+    chi = np.empty(n1)
+    k_fail = _k.backward(ptr, ps, qs, rs, free, af, clo, chi, _MARGIN)
+    t1 = time.perf_counter()
+    times = {"propagation": t1 - t0}
+    if k_fail >= 0:
+        ys = np.zeros(ks.size)
+        _k.farkas(ptr, ps, qs, rs, free, clo, chi, k_fail, _MARGIN, ys)
+        y = np.zeros(L)
+        y[order] = ys
+        cert = _check_farkas(y, k, p2, q2, r2, free, k_fail)
+        if cert is not None:
+            return _fail("infeasible", f"infeasible: no a_{k_fail} can meet the rows of "
+                         f"intervals {k_fail}..{N - 1} (Farkas bound {cert.bound:.3g})",
+                         t0, cert, times=times)
+        return _fail("solver_error", f"propagation found interval {k_fail} infeasible but "
+                     f"its Farkas vector does not verify", t0, times=times)
+    # -- scale and normalize ---------------------------------------------------------------
+    hi = chi[free]
+    hi = hi[np.isfinite(hi) & (hi > 0)]
+    if hi.size:
+        scale = float(np.median(hi))
+    else:
+        pos = fixed_value[fixed_value > 0]
+        scale = float(np.median(pos)) if pos.size else 1.0
+    pn = ps * scale
+    qn = qs * scale
+    w = np.maximum(np.maximum(np.abs(pn), np.abs(qn)), np.abs(rs))
+    w = np.where(w > 0, w, 1.0)
+    pn /= w
+    qn /= w
+    rn = rs / w
+    x = np.where(free, 1.0, af / scale)
+    s = np.maximum(rn - (pn * x[ks] + qn * x[ks + 1]), 1.0)
+    y = np.ones(ks.size)
+    z = free.astype(float)
+    hist = np.zeros((max_iter + 1, 4))
+    st, it, _, _, _, _ = _k.ipm(ds, free, ptr, pn, qn, rn, x, s, y, z, float(tol),
+                                int(max_iter), hist)
+    t2 = time.perf_counter()
+    times["ipm"] = t2 - t1
+    # -- back to the given units -------------------------------------------------------------
+    a = x * scale
+    a[fixed_index] = fixed_value
+    ya = np.zeros(L)
+    ya[order] = y / (w * np.sqrt(scale))
+    za = np.where(free, z / scale**1.5, 0.0)
+    T, res_p, res_d, gap = _k.kkt(ds, free, k, p2, q2, r2, a, ya, za)
+    if st == _k.IPM_OPTIMAL and max(res_p, res_d, gap) <= 10 * tol:
+        status, message = "optimal", "optimal"
+    elif max(res_p, res_d, gap) <= 1e-6 and np.isfinite(T):
+        status = "inaccurate"
+        message = (f"stopped at reduced accuracy ({_KERNEL[st]}; residuals {res_p:.1e}, "
+                   f"{res_d:.1e}, gap {gap:.1e})")
+    else:
+        times["total"] = time.perf_counter() - t0
+        return IpmResult(status="solver_error", a=None, y=None, z=None,
+                         objective=float("inf"), iterations=int(it), primal_residual=res_p,
+                         dual_residual=res_d, gap=gap, certificate=None, scale=scale,
+                         message=f"solver error: {_KERNEL[st]} (residuals {res_p:.1e}, "
+                                 f"{res_d:.1e}, gap {gap:.1e})", times=times)
+    times["total"] = time.perf_counter() - t0
+    return IpmResult(status=status, a=a, y=ya, z=za, objective=float(T), iterations=int(it),
+                     primal_residual=res_p, dual_residual=res_d, gap=gap, certificate=None,
+                     scale=scale, message=message, times=times)
+
+
+def _check_farkas(y, k, p2, q2, r2, free, k_fail) -> Farkas | None:
+    """The Farkas vector if it proves infeasibility in floating point, else None.
+
+    Requires ``y >= 0``, ``G_free^T y >= -1e-12 * (|G_free|^T y)`` componentwise and
+    ``r'^T y < -1e-9 * (|r'|^T y)``.
+    """
+    if not np.all(y >= 0) or not np.any(y > 0):
+        return None
+    n1 = free.size
+    g = np.bincount(k, p2 * y, minlength=n1) + np.bincount(k + 1, q2 * y, minlength=n1)
+    ga = np.bincount(k, np.abs(p2) * y, minlength=n1) + np.bincount(
+        k + 1, np.abs(q2) * y, minlength=n1)
+    if np.any((g < -1e-12 * ga)[free]):
+        return None
+    bound = float(r2 @ y)
+    if not bound < -1e-9 * float(np.abs(r2) @ y):
+        return None
+    return Farkas(y=y, bound=bound, interval=int(k_fail))
+
+
+def solve_discretization(disc, tol: float = 1e-9, max_iter: int = 80):
+    """Solve a :class:`~toptour.timing.Discretization`; a Parameterization like
+    :func:`toptour.topp.convex.solve_convex` returns (``stats.solver == "ipm"``), with the
+    :class:`IpmResult` in ``extra["ipm"]`` (multipliers in the units of ``scaled_rows``)."""
+    from ..result import SolverStats, make_result
+
+    t0 = time.perf_counter()
+    if disc.infeasible:
+        return make_result(disc, None, "infeasible", SolverStats(solver="ipm"), "convex",
+                           disc.infeasible)
+    ca = canonical_arrays(disc)
+    t1 = time.perf_counter()
+    res = solve_ipm(*ca.args(), tol=tol, max_iter=max_iter)
+    t2 = time.perf_counter()
+    stats = SolverStats(solver="ipm", iterations=res.iterations, setup_time=t1 - t0,
+                        solve_time=t2 - t1, total_time=t2 - t0,
+                        extra={"sigma": ca.sigma, "objective": res.objective / np.sqrt(ca.sigma)})
+    a = None if res.a is None else res.a * ca.sigma
+    message = res.message
+    if res.status == "infeasible":
+        message = disc.explain_fixed() or res.message
+    return make_result(disc, a, res.status, stats, "convex", message,
+                       extra={"backend": "ipm", "ipm": res})
