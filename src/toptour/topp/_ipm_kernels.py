@@ -650,3 +650,172 @@ def kkt(ds, free, k, p, q, r, a, y, z):
             gmax = max(gmax, abs(g0[i]))
             comp += a[i] * z[i]
     return T, viol / (1.0 + rnorm), dual / (1.0 + gmax), comp / T
+
+
+@njit(cache=True)
+def greedy(ptr, p, q, r, free, fval, clo, chi, a):
+    """A feasible profile from the controllable sets: a_0 its largest value, then each
+    a_{k+1} the largest value in C[k+1] the rows of interval k allow (toppra's forward pass).
+
+    Returns the first interval at which rounding left no room (-1 if none); from there on
+    the profile is clamped, not feasible.
+    """
+    n1 = free.size
+    N = n1 - 1
+    bad = -1
+    a[0] = chi[0] if free[0] else fval[0]
+    for k in range(N):
+        x = a[k] if free[k] else 0.0  # substituted rows have p = 0 at a prescribed a_k
+        if not free[k + 1]:
+            a[k + 1] = fval[k + 1]
+            continue
+        tl = clo[k + 1]
+        tu = chi[k + 1]
+        for e in range(ptr[k], ptr[k + 1]):
+            qe = q[e]
+            rem = r[e] - p[e] * x
+            if qe > 0.0:
+                tu = min(tu, rem / qe)
+            elif qe < 0.0:
+                tl = max(tl, rem / qe)
+        if tu < tl and bad < 0:
+            bad = k
+        v = max(tu, tl) if tu < tl else tu
+        if v == INF:
+            v = tl if tl > 0.0 else 1.0
+        a[k + 1] = v
+    return bad
+
+
+# -- the whole solve, one call ------------------------------------------------------------------
+CORE_IPM = 0        # the IPM ran (see its status)
+CORE_ROW = 1        # a row with both ends prescribed fails (info: the row)
+CORE_REST = 2       # an interval with both ends prescribed at rest (info: the interval)
+CORE_EMPTY = 3      # a controllable set is empty (info: the interval)
+
+
+@njit(cache=True)
+def solve_core(ds, k, p, q, r, fixed_index, fixed_value, tol, max_iter, margin):
+    """Substitute, sort, propagate, scale, run the IPM and map back, in one compiled call.
+
+    Returns (code, info, ipm_status, iterations, scale, a, y, z, T, res_p, res_d, gap,
+    free, p2, q2, r2, order, ptr, clo, chi): ``p2, q2, r2`` (L,) the substituted rows in the
+    given order; ``order`` the active rows sorted by interval, ``ptr`` their interval
+    pointers; ``clo, chi`` the controllable sets (given units).
+    """
+    N = ds.size
+    n1 = N + 1
+    L = k.size
+    free = np.ones(n1, np.bool_)
+    af = np.zeros(n1)
+    for j in range(fixed_index.size):
+        free[fixed_index[j]] = False
+        af[fixed_index[j]] = fixed_value[j]
+    p2 = np.empty(L)
+    q2 = np.empty(L)
+    r2 = np.empty(L)
+    counts = np.zeros(n1 + 1, np.int64)
+    code = CORE_IPM
+    info = -1
+    for e in range(L):
+        ke = k[e]
+        pe, qe, re = p[e], q[e], r[e]
+        sc = abs(re)
+        if not free[ke]:
+            re -= pe * af[ke]
+            sc += abs(pe * af[ke])
+            pe = 0.0
+        if not free[ke + 1]:
+            re -= qe * af[ke + 1]
+            sc += abs(qe * af[ke + 1])
+            qe = 0.0
+        p2[e], q2[e], r2[e] = pe, qe, re
+        if pe == 0.0 and qe == 0.0:
+            if re < -margin * sc and code == CORE_IPM:
+                code, info = CORE_ROW, e
+        else:
+            counts[ke + 1] += 1
+    ptr = np.cumsum(counts)[:n1]
+    La = ptr[N]
+    order = np.empty(La, np.int64)
+    fill = ptr.copy()
+    for e in range(L):
+        if p2[e] != 0.0 or q2[e] != 0.0:
+            order[fill[k[e]]] = e
+            fill[k[e]] += 1
+    clo = np.empty(n1)
+    chi = np.empty(n1)
+    empty = np.zeros(0)
+    if code == CORE_IPM:
+        for j in range(N):
+            if not free[j] and not free[j + 1] and af[j] == 0.0 and af[j + 1] == 0.0:
+                code, info = CORE_REST, j
+                break
+    if code != CORE_IPM:
+        return (code, info, -1, 0, 1.0, empty, empty, empty, INF, INF, INF, INF,
+                free, p2, q2, r2, order, ptr, clo, chi)
+    ps = np.empty(La)
+    qs = np.empty(La)
+    rs = np.empty(La)
+    for j in range(La):
+        e = order[j]
+        ps[j], qs[j], rs[j] = p2[e], q2[e], r2[e]
+    k_fail = backward(ptr, ps, qs, rs, free, af, clo, chi, margin)
+    if k_fail >= 0:
+        return (CORE_EMPTY, k_fail, -1, 0, 1.0, empty, empty, empty, INF, INF, INF, INF,
+                free, p2, q2, r2, order, ptr, clo, chi)
+    # scale: median of the finite controllable maxima
+    nh = 0
+    hv = np.empty(n1)
+    for i in range(n1):
+        if free[i] and chi[i] < INF and chi[i] > 0.0:
+            hv[nh] = chi[i]
+            nh += 1
+    if nh > 0:
+        scale = np.median(hv[:nh])
+    else:
+        nh = 0
+        for j in range(fixed_value.size):
+            if fixed_value[j] > 0.0:
+                hv[nh] = fixed_value[j]
+                nh += 1
+        scale = np.median(hv[:nh]) if nh > 0 else 1.0
+    wn = np.empty(La)
+    x = np.empty(n1)
+    for i in range(n1):
+        x[i] = 1.0 if free[i] else af[i] / scale
+    s = np.empty(La)
+    for kk in range(N):
+        for j in range(ptr[kk], ptr[kk + 1]):
+            pn = ps[j] * scale
+            qn = qs[j] * scale
+            w = max(abs(pn), abs(qn), abs(rs[j]))
+            if not w > 0.0:
+                w = 1.0
+            wn[j] = w
+            ps[j] = pn / w
+            qs[j] = qn / w
+            rs[j] = rs[j] / w
+            s[j] = max(rs[j] - ps[j] * x[kk] - qs[j] * x[kk + 1], 1.0)
+    yv = np.ones(La)
+    zv = np.zeros(n1)
+    for i in range(n1):
+        if free[i]:
+            zv[i] = 1.0
+    hist = np.zeros((max_iter + 1, 4))
+    st, it, _, _, _, _ = ipm(ds, free, ptr, ps, qs, rs, x, s, yv, zv, tol, max_iter, hist)
+    a = np.empty(n1)
+    za = np.zeros(n1)
+    for i in range(n1):
+        if free[i]:
+            a[i] = x[i] * scale
+            za[i] = zv[i] / scale ** 1.5
+        else:
+            a[i] = af[i]
+    ya = np.zeros(L)
+    rs_ = 1.0 / math.sqrt(scale)
+    for j in range(La):
+        ya[order[j]] = yv[j] / wn[j] * rs_
+    T, res_p, res_d, gap = kkt(ds, free, k, p2, q2, r2, a, ya, za)
+    return (CORE_IPM, -1, st, it, scale, a, ya, za, T, res_p, res_d, gap,
+            free, p2, q2, r2, order, ptr, clo, chi)

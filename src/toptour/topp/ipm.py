@@ -97,7 +97,7 @@ class IpmResult:
         The internal unit of ``a`` (median of the finite controllable-set maxima).
     message : str
     times : dict
-        Seconds spent in "propagation", "ipm" and "total".
+        Seconds in the compiled solve ("core") and in all ("total").
     """
 
     status: str
@@ -190,7 +190,6 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
     t0 = time.perf_counter()
     ds = np.ascontiguousarray(ds, dtype=float)
     N = ds.size
-    n1 = N + 1
     k = np.ascontiguousarray(k, dtype=np.int64)
     p = np.ascontiguousarray(p, dtype=float)
     q = np.ascontiguousarray(q, dtype=float)
@@ -207,103 +206,52 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
         raise ValueError(f"k: row intervals must lie in 0..{N - 1}")
     if fixed_value.shape != fixed_index.shape or np.any(fixed_value < 0):
         raise ValueError("fixed_index, fixed_value: same shape and values >= 0 required")
-    free = np.ones(n1, dtype=bool)
-    free[fixed_index] = False
-    af = np.zeros(n1)
-    af[fixed_index] = fixed_value
-    # -- substitute prescribed values ----------------------------------------------------
-    fk = ~free[k]
-    fk1 = ~free[k + 1]
-    r2 = r - np.where(fk, p * af[k], 0.0) - np.where(fk1, q * af[k + 1], 0.0)
-    p2 = np.where(fk, 0.0, p)
-    q2 = np.where(fk1, 0.0, q)
-    const = (p2 == 0.0) & (q2 == 0.0)
-    if const.any():
-        scale_r = np.abs(r) + np.abs(p * af[k]) + np.abs(q * af[k + 1])
-        bad = np.flatnonzero(const & (r2 < -_MARGIN * scale_r))
-        if bad.size:
-            e = int(bad[0])
-            y = np.zeros(L)
-            y[e] = 1.0
-            return _fail("infeasible", f"infeasible: row {e} of interval {int(k[e])} fails "
-                         f"at the prescribed values ({r2[e]:.3g} < 0)", t0,
-                         Farkas(y=y, bound=float(r2[e]), interval=int(k[e]), kind="row"))
-    rest = ~free[:-1] & ~free[1:] & (af[:-1] == 0.0) & (af[1:] == 0.0)
-    if rest.any():
-        j = int(np.flatnonzero(rest)[0])
-        return _fail("infeasible", f"infeasible: interval {j} has both ends prescribed at "
+    (code, info, st, it, scale, a, ya, za, T, res_p, res_d, gap, free, p2, q2, r2, order,
+     ptr, clo, chi) = _k.solve_core(ds, k, p, q, r, fixed_index, fixed_value, float(tol),
+                                    int(max_iter), _MARGIN)
+    times = {"core": time.perf_counter() - t0}
+    if code == _k.CORE_ROW:
+        y = np.zeros(L)
+        y[info] = 1.0
+        return _fail("infeasible", f"infeasible: row {info} of interval {int(k[info])} fails "
+                     f"at the prescribed values ({r2[info]:.3g} < 0)", t0,
+                     Farkas(y=y, bound=float(r2[info]), interval=int(k[info]), kind="row"),
+                     times=times)
+    if code == _k.CORE_REST:
+        return _fail("infeasible", f"infeasible: interval {info} has both ends prescribed at "
                      f"rest (no finite time)", t0,
-                     Farkas(y=np.zeros(L), bound=-np.inf, interval=j, kind="rest"))
-    act = np.flatnonzero(~const)
-    order = act[np.argsort(k[act], kind="stable")]
-    ks, ps, qs, rs = k[order], p2[order], q2[order], r2[order]
-    ptr = np.searchsorted(ks, np.arange(n1)).astype(np.int64)
-    # -- exact feasibility -------------------------------------------------------------------
-    clo = np.empty(n1)
-    chi = np.empty(n1)
-    k_fail = _k.backward(ptr, ps, qs, rs, free, af, clo, chi, _MARGIN)
-    t1 = time.perf_counter()
-    times = {"propagation": t1 - t0}
-    if k_fail >= 0:
-        ys = np.zeros(ks.size)
-        _k.farkas(ptr, ps, qs, rs, free, clo, chi, k_fail, _MARGIN, ys)
+                     Farkas(y=np.zeros(L), bound=-np.inf, interval=int(info), kind="rest"),
+                     times=times)
+    if code == _k.CORE_EMPTY:
+        ys = np.zeros(order.size)
+        _k.farkas(ptr, p2[order], q2[order], r2[order], free, clo, chi, info, _MARGIN, ys)
         y = np.zeros(L)
         y[order] = ys
-        cert = _check_farkas(y, k, p2, q2, r2, free, k_fail)
+        cert = _check_farkas(y, k, p2, q2, r2, free, info)
         if cert is not None:
-            return _fail("infeasible", f"infeasible: no a_{k_fail} can meet the rows of "
-                         f"intervals {k_fail}..{N - 1} (Farkas bound {cert.bound:.3g})",
+            return _fail("infeasible", f"infeasible: no a_{info} can meet the rows of "
+                         f"intervals {info}..{N - 1} (Farkas bound {cert.bound:.3g})",
                          t0, cert, times=times)
-        return _fail("solver_error", f"propagation found interval {k_fail} infeasible but "
+        return _fail("solver_error", f"propagation found interval {info} infeasible but "
                      f"its Farkas vector does not verify", t0, times=times)
-    # -- scale and normalize ---------------------------------------------------------------
-    hi = chi[free]
-    hi = hi[np.isfinite(hi) & (hi > 0)]
-    if hi.size:
-        scale = float(np.median(hi))
-    else:
-        pos = fixed_value[fixed_value > 0]
-        scale = float(np.median(pos)) if pos.size else 1.0
-    pn = ps * scale
-    qn = qs * scale
-    w = np.maximum(np.maximum(np.abs(pn), np.abs(qn)), np.abs(rs))
-    w = np.where(w > 0, w, 1.0)
-    pn /= w
-    qn /= w
-    rn = rs / w
-    x = np.where(free, 1.0, af / scale)
-    s = np.maximum(rn - (pn * x[ks] + qn * x[ks + 1]), 1.0)
-    y = np.ones(ks.size)
-    z = free.astype(float)
-    hist = np.zeros((max_iter + 1, 4))
-    st, it, _, _, _, _ = _k.ipm(ds, free, ptr, pn, qn, rn, x, s, y, z, float(tol),
-                                int(max_iter), hist)
-    t2 = time.perf_counter()
-    times["ipm"] = t2 - t1
-    # -- back to the given units -------------------------------------------------------------
-    a = x * scale
-    a[fixed_index] = fixed_value
-    ya = np.zeros(L)
-    ya[order] = y / (w * np.sqrt(scale))
-    za = np.where(free, z / scale**1.5, 0.0)
-    T, res_p, res_d, gap = _k.kkt(ds, free, k, p2, q2, r2, a, ya, za)
-    if st == _k.IPM_OPTIMAL and max(res_p, res_d, gap) <= 10 * tol:
+    worst = max(res_p, res_d, gap)
+    if st == _k.IPM_OPTIMAL and worst <= 10 * tol:
         status, message = "optimal", "optimal"
-    elif max(res_p, res_d, gap) <= 1e-6 and np.isfinite(T):
+    elif worst <= 1e-6 and np.isfinite(T):
         status = "inaccurate"
         message = (f"stopped at reduced accuracy ({_KERNEL[st]}; residuals {res_p:.1e}, "
                    f"{res_d:.1e}, gap {gap:.1e})")
     else:
-        times["total"] = time.perf_counter() - t0
-        return IpmResult(status="solver_error", a=None, y=None, z=None,
-                         objective=float("inf"), iterations=int(it), primal_residual=res_p,
-                         dual_residual=res_d, gap=gap, certificate=None, scale=scale,
-                         message=f"solver error: {_KERNEL[st]} (residuals {res_p:.1e}, "
-                                 f"{res_d:.1e}, gap {gap:.1e})", times=times)
+        status = "solver_error"
+        message = (f"solver error: {_KERNEL[st]} (residuals {res_p:.1e}, {res_d:.1e}, "
+                   f"gap {gap:.1e})")
     times["total"] = time.perf_counter() - t0
-    return IpmResult(status=status, a=a, y=ya, z=za, objective=float(T), iterations=int(it),
-                     primal_residual=res_p, dual_residual=res_d, gap=gap, certificate=None,
-                     scale=scale, message=message, times=times)
+    ok = status != "solver_error"
+    return IpmResult(status=status, a=a if ok else None, y=ya if ok else None,
+                     z=za if ok else None, objective=float(T) if ok else float("inf"),
+                     iterations=int(it), primal_residual=float(res_p),
+                     dual_residual=float(res_d), gap=float(gap), certificate=None,
+                     scale=float(scale), message=message, times=times)
 
 
 def _check_farkas(y, k, p2, q2, r2, free, k_fail) -> Farkas | None:
