@@ -688,20 +688,20 @@ def greedy(ptr, p, q, r, free, fval, clo, chi, a):
 
 
 # -- the whole solve, one call ------------------------------------------------------------------
-CORE_IPM = 0        # the IPM ran (see its status)
+CORE_IPM = 0        # nothing proved yet: run the IPM
 CORE_ROW = 1        # a row with both ends prescribed fails (info: the row)
 CORE_REST = 2       # an interval with both ends prescribed at rest (info: the interval)
 CORE_EMPTY = 3      # a controllable set is empty (info: the interval)
 
 
 @njit(cache=True)
-def solve_core(ds, k, p, q, r, fixed_index, fixed_value, tol, max_iter, margin):
-    """Substitute, sort, propagate, scale, run the IPM and map back, in one compiled call.
+def prepare(ds, k, p, q, r, fixed_index, fixed_value, margin):
+    """Substitute the prescribed values and sort the remaining rows by interval.
 
-    Returns (code, info, ipm_status, iterations, scale, a, y, z, T, res_p, res_d, gap,
-    free, p2, q2, r2, order, ptr, clo, chi): ``p2, q2, r2`` (L,) the substituted rows in the
-    given order; ``order`` the active rows sorted by interval, ``ptr`` their interval
-    pointers; ``clo, chi`` the controllable sets (given units).
+    Returns (code, info, free, af, p2, q2, r2, order, ptr, ps, qs, rs): ``p2, q2, r2`` (L,)
+    the substituted rows in the given order; ``order`` the rows that still hold a free
+    value, sorted by interval (counting sort), ``ptr`` (N+1,) their interval pointers and
+    ``ps, qs, rs`` their values. ``code`` CORE_ROW / CORE_REST flag a proof found here.
     """
     N = ds.size
     n1 = N + 1
@@ -735,7 +735,11 @@ def solve_core(ds, k, p, q, r, fixed_index, fixed_value, tol, max_iter, margin):
                 code, info = CORE_ROW, e
         else:
             counts[ke + 1] += 1
-    ptr = np.cumsum(counts)[:n1]
+    ptr = np.empty(n1, np.int64)
+    acc = 0
+    for i in range(n1):
+        acc += counts[i]
+        ptr[i] = acc
     La = ptr[N]
     order = np.empty(La, np.int64)
     fill = ptr.copy()
@@ -743,47 +747,52 @@ def solve_core(ds, k, p, q, r, fixed_index, fixed_value, tol, max_iter, margin):
         if p2[e] != 0.0 or q2[e] != 0.0:
             order[fill[k[e]]] = e
             fill[k[e]] += 1
-    clo = np.empty(n1)
-    chi = np.empty(n1)
-    empty = np.zeros(0)
     if code == CORE_IPM:
         for j in range(N):
             if not free[j] and not free[j + 1] and af[j] == 0.0 and af[j + 1] == 0.0:
                 code, info = CORE_REST, j
                 break
-    if code != CORE_IPM:
-        return (code, info, -1, 0, 1.0, empty, empty, empty, INF, INF, INF, INF,
-                free, p2, q2, r2, order, ptr, clo, chi)
     ps = np.empty(La)
     qs = np.empty(La)
     rs = np.empty(La)
     for j in range(La):
         e = order[j]
         ps[j], qs[j], rs[j] = p2[e], q2[e], r2[e]
-    k_fail = backward(ptr, ps, qs, rs, free, af, clo, chi, margin)
-    if k_fail >= 0:
-        return (CORE_EMPTY, k_fail, -1, 0, 1.0, empty, empty, empty, INF, INF, INF, INF,
-                free, p2, q2, r2, order, ptr, clo, chi)
-    # scale: median of the finite controllable maxima
+    return code, info, free, af, p2, q2, r2, order, ptr, ps, qs, rs
+
+
+@njit(cache=True)
+def setup(ptr, ps, qs, rs, free, af, chi, fixed_value):
+    """Scale (geometric mean of the finite controllable maxima), normalized rows, the start.
+
+    Rows ``ps, qs, rs`` are normalized in place (row e divided by ``wn[e]``, the largest of
+    its scaled |p|, |q|, |r|). Returns (scale, wn, x, s, y, z): the start x = 1 at free
+    points (units of scale), s = max(r - G x, 1), y = 1, z = 1.
+    """
+    n1 = free.size
+    N = n1 - 1
+    La = ps.size
     nh = 0
-    hv = np.empty(n1)
+    acc = 0.0
     for i in range(n1):
         if free[i] and chi[i] < INF and chi[i] > 0.0:
-            hv[nh] = chi[i]
+            acc += math.log(chi[i])
             nh += 1
-    if nh > 0:
-        scale = np.median(hv[:nh])
-    else:
-        nh = 0
+    if nh == 0:
         for j in range(fixed_value.size):
             if fixed_value[j] > 0.0:
-                hv[nh] = fixed_value[j]
+                acc += math.log(fixed_value[j])
                 nh += 1
-        scale = np.median(hv[:nh]) if nh > 0 else 1.0
+    scale = math.exp(acc / nh) if nh > 0 else 1.0
     wn = np.empty(La)
     x = np.empty(n1)
+    z = np.zeros(n1)
     for i in range(n1):
-        x[i] = 1.0 if free[i] else af[i] / scale
+        if free[i]:
+            x[i] = 1.0
+            z[i] = 1.0
+        else:
+            x[i] = af[i] / scale
     s = np.empty(La)
     for kk in range(N):
         for j in range(ptr[kk], ptr[kk + 1]):
@@ -797,25 +806,23 @@ def solve_core(ds, k, p, q, r, fixed_index, fixed_value, tol, max_iter, margin):
             qs[j] = qn / w
             rs[j] = rs[j] / w
             s[j] = max(rs[j] - ps[j] * x[kk] - qs[j] * x[kk + 1], 1.0)
-    yv = np.ones(La)
-    zv = np.zeros(n1)
-    for i in range(n1):
-        if free[i]:
-            zv[i] = 1.0
-    hist = np.zeros((max_iter + 1, 4))
-    st, it, _, _, _, _ = ipm(ds, free, ptr, ps, qs, rs, x, s, yv, zv, tol, max_iter, hist)
+    return scale, wn, x, s, np.ones(La), z
+
+
+@njit(cache=True)
+def finish(free, af, order, wn, scale, x, y, z, L):
+    """Back to the given units: a = x * scale, y_e = y / (w_e sqrt(scale)), z / scale^1.5."""
+    n1 = free.size
     a = np.empty(n1)
     za = np.zeros(n1)
     for i in range(n1):
         if free[i]:
             a[i] = x[i] * scale
-            za[i] = zv[i] / scale ** 1.5
+            za[i] = z[i] / scale ** 1.5
         else:
             a[i] = af[i]
     ya = np.zeros(L)
-    rs_ = 1.0 / math.sqrt(scale)
-    for j in range(La):
-        ya[order[j]] = yv[j] / wn[j] * rs_
-    T, res_p, res_d, gap = kkt(ds, free, k, p2, q2, r2, a, ya, za)
-    return (CORE_IPM, -1, st, it, scale, a, ya, za, T, res_p, res_d, gap,
-            free, p2, q2, r2, order, ptr, clo, chi)
+    f = 1.0 / math.sqrt(scale)
+    for j in range(order.size):
+        ya[order[j]] = y[j] / wn[j] * f
+    return a, ya, za

@@ -94,10 +94,10 @@ class IpmResult:
     certificate : Farkas or None
         For "infeasible".
     scale : float
-        The internal unit of ``a`` (median of the finite controllable-set maxima).
+        The internal unit of ``a`` (geometric mean of the finite controllable-set maxima).
     message : str
     times : dict
-        Seconds in the compiled solve ("core") and in all ("total").
+        Seconds in "propagation" (with substitution and sorting), "ipm" and "total".
     """
 
     status: str
@@ -206,10 +206,16 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
         raise ValueError(f"k: row intervals must lie in 0..{N - 1}")
     if fixed_value.shape != fixed_index.shape or np.any(fixed_value < 0):
         raise ValueError("fixed_index, fixed_value: same shape and values >= 0 required")
-    (code, info, st, it, scale, a, ya, za, T, res_p, res_d, gap, free, p2, q2, r2, order,
-     ptr, clo, chi) = _k.solve_core(ds, k, p, q, r, fixed_index, fixed_value, float(tol),
-                                    int(max_iter), _MARGIN)
-    times = {"core": time.perf_counter() - t0}
+    code, info, free, af, p2, q2, r2, order, ptr, ps, qs, rs = _k.prepare(
+        ds, k, p, q, r, fixed_index, fixed_value, _MARGIN)
+    clo = np.empty(N + 1)
+    chi = np.empty(N + 1)
+    if code == _k.CORE_IPM:
+        info = _k.backward(ptr, ps, qs, rs, free, af, clo, chi, _MARGIN)
+        if info >= 0:
+            code = _k.CORE_EMPTY
+    t1 = time.perf_counter()
+    times = {"propagation": t1 - t0}
     if code == _k.CORE_ROW:
         y = np.zeros(L)
         y[info] = 1.0
@@ -224,7 +230,7 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
                      times=times)
     if code == _k.CORE_EMPTY:
         ys = np.zeros(order.size)
-        _k.farkas(ptr, p2[order], q2[order], r2[order], free, clo, chi, info, _MARGIN, ys)
+        _k.farkas(ptr, ps, qs, rs, free, clo, chi, info, _MARGIN, ys)
         y = np.zeros(L)
         y[order] = ys
         cert = _check_farkas(y, k, p2, q2, r2, free, info)
@@ -234,6 +240,14 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
                          t0, cert, times=times)
         return _fail("solver_error", f"propagation found interval {info} infeasible but "
                      f"its Farkas vector does not verify", t0, times=times)
+    scale, wn, x, s, yv, zv = _k.setup(ptr, ps, qs, rs, free, af, chi, fixed_value)
+    hist = np.zeros((max_iter + 1, 4))
+    st, it, _, _, _, _ = _k.ipm(ds, free, ptr, ps, qs, rs, x, s, yv, zv, float(tol),
+                                int(max_iter), hist)
+    t2 = time.perf_counter()
+    times["ipm"] = t2 - t1
+    a, ya, za = _k.finish(free, af, order, wn, scale, x, yv, zv, L)
+    T, res_p, res_d, gap = _k.kkt(ds, free, k, p2, q2, r2, a, ya, za)
     worst = max(res_p, res_d, gap)
     if st == _k.IPM_OPTIMAL and worst <= 10 * tol:
         status, message = "optimal", "optimal"
