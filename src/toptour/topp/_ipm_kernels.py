@@ -826,3 +826,100 @@ def finish(free, af, order, wn, scale, x, y, z, L):
     for j in range(order.size):
         ya[order[j]] = y[j] / wn[j] * f
     return a, ya, za
+
+
+@njit(cache=True)
+def reduce_rows(ptr, ps, qs, rs, order, free, clo, chi, eps):
+    """Drop rows implied by the other rows of their interval, a_k >= 0 and
+    a_{k+1} in C[k+1] (the controllable set: it depends on later intervals only, so the
+    feasible set is unchanged).
+
+    Row j is kept iff its line p x + q t = r meets the polygon of the others in a segment
+    of length > -eps (relative), so rows that only touch a vertex are kept too: dropping is
+    conservative. Exact parallels: the tighter one stays (the lower index among equals).
+    Returns the compacted (ptr, ps, qs, rs, order).
+    """
+    n1 = ptr.size
+    N = n1 - 1
+    La = ps.size
+    keep = np.zeros(La, np.bool_)
+    mmax = 0
+    for k in range(N):
+        mmax = max(mmax, ptr[k + 1] - ptr[k])
+    un = np.empty(mmax)
+    vn = np.empty(mmax)
+    wn = np.empty(mmax)
+    idx = np.empty(mmax, np.int64)
+    for k in range(N):
+        a0 = ptr[k]
+        m = ptr[k + 1] - a0
+        for jj in range(m):
+            j = a0 + jj
+            nrm = 1.0 / math.hypot(ps[j], qs[j])
+            un[jj] = ps[j] * nrm
+            vn[jj] = qs[j] * nrm
+            wn[jj] = rs[j] * nrm
+        # the inner loop tries the rows closest to the origin first: they drop most others
+        for i2 in range(m):  # insertion sort of the indices by wn
+            v = wn[i2]
+            j2 = i2 - 1
+            while j2 >= 0 and wn[idx[j2]] > v:
+                idx[j2 + 1] = idx[j2]
+                j2 -= 1
+            idx[j2 + 1] = i2
+        tlo = clo[k + 1] if free[k + 1] else -INF
+        thi = chi[k + 1] if free[k + 1] else INF
+        xlo = 0.0 if free[k] else -INF
+        for jj in range(m):
+            pj, qj, rj = un[jj], vn[jj], wn[jj]
+            x0, t0 = rj * pj, rj * qj  # closest point of the line to the origin
+            dx, dt = -qj, pj  # unit direction
+            lo, hi = -INF, INF
+            # x >= xlo, t in [tlo, thi]
+            if dx > 0.0:
+                lo = max(lo, (xlo - x0) / dx)
+            elif dx < 0.0:
+                hi = min(hi, (xlo - x0) / dx)
+            if dt > 0.0:
+                lo = max(lo, (tlo - t0) / dt)
+                hi = min(hi, (thi - t0) / dt)
+            elif dt < 0.0:
+                lo = max(lo, (thi - t0) / dt)
+                hi = min(hi, (tlo - t0) / dt)
+            elif t0 < tlo or t0 > thi:
+                hi = -INF
+            tol = -eps * (1.0 + abs(rj))
+            for i2 in range(m):
+                if not hi - lo > tol:
+                    break
+                ii = idx[i2]
+                if ii == jj:
+                    continue
+                pi, qi = un[ii], vn[ii]
+                c = pi * dx + qi * dt
+                v = wn[ii] - (pi * x0 + qi * t0)
+                if c > 1e-15:
+                    hi = min(hi, v / c)
+                elif c < -1e-15:
+                    lo = max(lo, v / c)
+                elif v < 0.0 or (v == 0.0 and ii < jj and pi * pj + qi * qj > 0.0):
+                    hi = -INF
+            keep[a0 + jj] = hi - lo > tol
+    n = 0
+    for j in range(La):
+        if keep[j]:
+            n += 1
+    ptr2 = np.empty(n1, np.int64)
+    ps2 = np.empty(n)
+    qs2 = np.empty(n)
+    rs2 = np.empty(n)
+    order2 = np.empty(n, np.int64)
+    m = 0
+    ptr2[0] = 0
+    for k in range(N):
+        for j in range(ptr[k], ptr[k + 1]):
+            if keep[j]:
+                ps2[m], qs2[m], rs2[m], order2[m] = ps[j], qs[j], rs[j], order[j]
+                m += 1
+        ptr2[k + 1] = m
+    return ptr2, ps2, qs2, rs2, order2

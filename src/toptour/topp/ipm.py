@@ -160,7 +160,7 @@ def _fail(status, message, t0, certificate=None, iterations=0, scale=1.0, times=
 
 
 def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
-              max_iter: int = 80, warm_start=None) -> IpmResult:
+              max_iter: int = 80, warm_start=None, reduce: bool = True) -> IpmResult:
     """Solve the inner program (module docstring) by a banded interior-point method.
 
     Parameters
@@ -181,6 +181,10 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
     max_iter : int
     warm_start : None
         Reserved; measured not to help (see the benchmark notes), ignored.
+    reduce : bool
+        Drop rows implied by the other rows of their interval, ``a >= 0`` and the
+        controllable set of the interval's right end before the IPM (default). The feasible
+        set is unchanged; dropped rows get ``y = 0`` and are still checked in the residuals.
 
     Returns
     -------
@@ -240,6 +244,9 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
                          t0, cert, times=times)
         return _fail("solver_error", f"propagation found interval {info} infeasible but "
                      f"its Farkas vector does not verify", t0, times=times)
+    if reduce:
+        ptr, ps, qs, rs, order = _k.reduce_rows(ptr, ps, qs, rs, order, free, clo, chi,
+                                                 1e-12)
     scale, wn, x, s, yv, zv = _k.setup(ptr, ps, qs, rs, free, af, chi, fixed_value)
     hist = np.zeros((max_iter + 1, 4))
     st, it, _, _, _, _ = _k.ipm(ds, free, ptr, ps, qs, rs, x, s, yv, zv, float(tol),
