@@ -17,6 +17,7 @@ medians over all orders and passes:
     python benchmarks/ipm.py --profile             # where the whole evaluation's time goes
     python benchmarks/ipm.py --kernels             # numba vs numpy/scipy per iteration
     python benchmarks/ipm.py --validate 200        # agreement with Clarabel, random orders
+    python benchmarks/ipm.py --warm                # iterations with and without warm starts
 """
 
 from __future__ import annotations
@@ -298,6 +299,25 @@ def kernels(prob, Ns, seed):
               f"{statistics.median(t_sp) * 1e6:.1f} | {statistics.median(t_th) * 1e6:.1f} |")
 
 
+def warm(prob, Ns, n_orders, seed):
+    """Iterations cold vs warm-started from the previous order's solution (and from the same
+    order's solution: the best case, as for a re-solve of nearly the same data)."""
+    rng = np.random.default_rng(seed)
+    orders = [rng.permutation(prob.n_points) for _ in range(n_orders)]
+    print("\n## warm starts: mean IPM iterations (hull)")
+    print("| N | cold | warm from the previous random order | warm from the same order |")
+    print("|---|---|---|---|")
+    for N in Ns:
+        cas = [canonical_arrays(prob.timing(o).discretize(N)) for o in orders]
+        res = [solve_ipm(*ca.args()) for ca in cas]
+        cold = [r.iterations for r in res]
+        nxt = [solve_ipm(*cas[i + 1].args(), warm_start=res[i]) for i in range(len(cas) - 1)]
+        same = [solve_ipm(*ca.args(), warm_start=r) for ca, r in zip(cas, res, strict=True)]
+        assert all(r.status == "optimal" for r in nxt + same)
+        print(f"| {N} | {np.mean(cold):.1f} | {np.mean([r.iterations for r in nxt]):.1f} | "
+              f"{np.mean([r.iterations for r in same]):.1f} |")
+
+
 def validate(n_orders, seed):
     """Agreement with Clarabel on random orders: statuses and T, every scheme, N 100/200."""
     print(f"\n## validation: {n_orders} random orders per case vs Clarabel")
@@ -345,6 +365,7 @@ def main(argv=None):
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--kernels", action="store_true")
     ap.add_argument("--validate", type=int, default=0, metavar="ORDERS")
+    ap.add_argument("--warm", action="store_true")
     args = ap.parse_args(argv)
     prob = _problem(args.robot)
     print(f"# ipm benchmark: {args.robot}, python {platform.python_version()}, "
@@ -355,6 +376,9 @@ def main(argv=None):
         sys.exit(1 if validate(args.validate, args.seed) else 0)
     if args.profile:
         profile(prob, 200, args.orders, args.seed)
+        return
+    if args.warm:
+        warm(prob, args.n_grid, args.orders, args.seed)
         return
     if args.kernels:
         kernels(prob, args.n_grid, args.seed)

@@ -313,3 +313,13 @@ def test_solve_discretization_matches_solve_convex(paper):
     assert res.status == "optimal" and res.stats.solver == "ipm"
     assert res.duration == pytest.approx(ref.duration, rel=1e-6)
     np.testing.assert_allclose(res.a, ref.a, rtol=1e-3, atol=1e-6 * ref.a.max())
+
+
+def test_warm_start_gives_the_same_optimum(paper):
+    cas = [canonical_arrays(paper.timing(o).discretize(100)) for o in _orders(11, 2, 8)]
+    first = solve_ipm(*cas[0].args())
+    for ca in cas:
+        cold = solve_ipm(*ca.args())
+        warm = solve_ipm(*ca.args(), warm_start=first)
+        assert cold.status == warm.status == "optimal"
+        assert warm.objective == pytest.approx(cold.objective, rel=1e-8)

@@ -179,8 +179,11 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
         Relative tolerance on the primal and dual residuals and on the gap (the gap bounds
         the error of T relative to the optimum: ``T - T* <= gap * T``).
     max_iter : int
-    warm_start : None
-        Reserved; measured not to help (see the benchmark notes), ignored.
+    warm_start : IpmResult, optional
+        A previous solution of a problem with the same ``k`` and ``fixed_index``: its
+        ``a, y, z`` (floored at 1e-2 in internal units) start the IPM. Measured
+        (``benchmarks/ipm.py --warm``): no fewer iterations across different visiting
+        orders; about a third fewer when re-solving nearly the same data.
     reduce : bool
         Drop rows implied by the other rows of their interval, ``a >= 0`` and the
         controllable set of the interval's right end before the IPM (default). The feasible
@@ -190,7 +193,6 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
     -------
     IpmResult
     """
-    del warm_start
     t0 = time.perf_counter()
     ds = np.ascontiguousarray(ds, dtype=float)
     N = ds.size
@@ -248,6 +250,8 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
         ptr, ps, qs, rs, order = _k.reduce_rows(ptr, ps, qs, rs, order, free, clo, chi,
                                                  1e-12)
     scale, wn, x, s, yv, zv = _k.setup(ptr, ps, qs, rs, free, af, chi, fixed_value)
+    if warm_start is not None and warm_start.a is not None:
+        _warm(warm_start, order, ptr, ps, qs, rs, free, wn, scale, x, s, yv, zv, L)
     hist = np.zeros((max_iter + 1, 4))
     st, it, _, _, _, _ = _k.ipm(ds, free, ptr, ps, qs, rs, x, s, yv, zv, float(tol),
                                 int(max_iter), hist)
@@ -273,6 +277,17 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
                      iterations=int(it), primal_residual=float(res_p),
                      dual_residual=float(res_d), gap=float(gap), certificate=None,
                      scale=float(scale), message=message, times=times)
+
+
+def _warm(prev, order, ptr, ps, qs, rs, free, wn, scale, x, s, y, z, L, floor=1e-2):
+    """Start (in place, internal units) from a previous result of the same structure."""
+    if prev.a.shape != x.shape or prev.y.shape != (L,):
+        raise ValueError("warm_start: a result of a problem with another structure")
+    x[free] = np.maximum(prev.a[free] / scale, floor)
+    kk = np.repeat(np.arange(x.size - 1), np.diff(ptr))
+    s[:] = np.maximum(rs - ps * x[kk] - qs * x[kk + 1], floor)
+    y[:] = np.maximum(prev.y[order] * wn * np.sqrt(scale), floor)
+    z[free] = np.maximum(prev.z[free] * scale**1.5, floor)
 
 
 def _check_farkas(y, k, p2, q2, r2, free, k_fail) -> Farkas | None:
