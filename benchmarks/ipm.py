@@ -130,6 +130,22 @@ def print_bench(rows, title):
         print(f"  {'ipm iterations (median)':32s} p = {p:.3f}")
 
 
+def raw_arrays(disc):
+    """The rows of a Discretization in physical units, unscaled (a proposal: solve_ipm scales
+    internally, so scaled_rows' sigma and row weights are not needed). Returns solve_ipm's
+    arguments; T comes out in seconds."""
+    P, Q, lo, hi = disc.P, disc.Q, disc.lo, disc.hi
+    E, R = P.shape
+    fin_hi = np.isfinite(hi[0]) if R else np.zeros(0, bool)
+    fin_lo = np.isfinite(lo[0]) if R else np.zeros(0, bool)
+    k = np.broadcast_to(disc.interval[:, None], (E, R))
+    kk = np.concatenate([k[:, fin_hi].ravel(), k[:, fin_lo].ravel(), disc.bound_interval])
+    p = np.concatenate([P[:, fin_hi].ravel(), -P[:, fin_lo].ravel(), disc.bound_P])
+    q = np.concatenate([Q[:, fin_hi].ravel(), -Q[:, fin_lo].ravel(), disc.bound_Q])
+    r = np.concatenate([hi[:, fin_hi].ravel(), -lo[:, fin_lo].ravel(), disc.bound_hi])
+    return disc.grid.ds, kk, p, q, r, disc.fixed_index, disc.fixed_value
+
+
 def profile(prob, N, n_orders, seed):
     """Where the whole ipm evaluation's time goes (ms per order, medians), and cProfile."""
     rng = np.random.default_rng(seed)
@@ -140,7 +156,9 @@ def profile(prob, N, n_orders, seed):
     parts = {k: [] for k in ("prob.timing(order) (path)", "discretize(N, 'hull')",
                              "  of which rows_at (path data + dynamics)",
                              "scaled_rows", "canonical_arrays (scaled_rows + glue)",
-                             "solve_ipm", "  of which propagation + sort",
+                             "(proposal) raw_arrays: rows unscaled",
+                             "solve_ipm", "  of which substitution, sort, propagation",
+                             "  of which row reduction, scaling, start",
                              "  of which IPM iterations", "make_result",
                              "total (path + discretize + canonical_arrays + solve + result)")}
     solve_discretization(prob.timing(orders[0]).discretize(N))
@@ -161,14 +179,21 @@ def profile(prob, N, n_orders, seed):
             t2c = time.perf_counter()
             ca = canonical_arrays(d)
             t3 = time.perf_counter()
+            raw = raw_arrays(d)
+            t3a = time.perf_counter()
             res = solve_ipm(*ca.args())
             t4 = time.perf_counter()
             make_result(d, res.a * ca.sigma, res.status, SolverStats(solver="ipm"), "convex")
             t5 = time.perf_counter()
-            for k, v in zip(parts, (t1 - t0, t2 - t1, t2b - t2a, t2c - t2b, t3 - t2c, t4 - t3,
-                                    res.times["propagation"], res.times.get("ipm", 0.0),
-                                    t5 - t4, (t1 - t0) + (t2 - t1) + (t5 - t2c)),
-                                strict=True):
+            res_raw = solve_ipm(*raw)  # same T in seconds
+            assert res_raw.status == res.status
+            if res.status == "optimal":
+                assert abs(res_raw.objective / (res.objective / np.sqrt(ca.sigma)) - 1) < 1e-8
+            total = (t1 - t0) + (t2 - t1) + (t3 - t2c) + (t4 - t3a) + (t5 - t4)
+            for k, v in zip(parts, (t1 - t0, t2 - t1, t2b - t2a, t2c - t2b, t3 - t2c, t3a - t3,
+                                    t4 - t3a, res.times["propagation"],
+                                    res.times.get("reduce+setup", 0.0), res.times.get("ipm", 0.0),
+                                    t5 - t4, total), strict=True):
                 parts[k].append(v * 1e3)
     print(f"\n## whole ipm evaluation at N = {N} (hull), ms per order, median of "
           f"{5 * n_orders}")
@@ -261,9 +286,9 @@ def kernels(prob, Ns, seed):
         out = kern.prepare(ca.ds, ca.k, ca.p, ca.q, ca.r, ca.fixed_index, ca.fixed_value, 1e-9)
         _, _, free, af, _, _, _, order_, ptr, ps, qs, rs = out
         clo, chi = np.empty(N + 1), np.empty(N + 1)
-        kern.backward(ptr, ps, qs, rs, free, af, clo, chi, 1e-9)
-        ptr, ps, qs, rs, order_ = kern.reduce_rows(ptr, ps, qs, rs, order_, free, clo, chi,
-                                                  1e-12)
+        keep = np.ones(ps.size, bool)
+        kern.backward(ptr, ps, qs, rs, free, af, clo, chi, 1e-9, True, 1e-12, keep)
+        ptr, ps, qs, rs, order_ = kern.compact(ptr, ps, qs, rs, order_, keep)
         scale, wn, x0, s0, y0, z0 = kern.setup(ptr, ps, qs, rs, free, af, chi, ca.fixed_value)
         kk = np.repeat(np.arange(N), np.diff(ptr))
 

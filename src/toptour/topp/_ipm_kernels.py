@@ -501,10 +501,15 @@ def _level(k, ptr, p, q, r, x_free, t_free, tl, tu, margin, A, B, up, lw):
 
 
 @njit(cache=True)
-def backward(ptr, p, q, r, free, fval, clo, chi, margin):
+def backward(ptr, p, q, r, free, fval, clo, chi, margin, reduce, eps, keep):
     """Controllable sets C[k] = [clo[k], chi[k]]: the a_k from which the rows of intervals
     k..N-1 can be met. Returns the interval at which a set became empty (-1: feasible).
 
+    With ``reduce``, each interval's rows are first reduced (:func:`_reduce_interval`,
+    with a_k >= 0 and a_{k+1} in C[k+1], which depends on later intervals only) and its
+    set is computed from the rows kept, accepted only if a point of the reduced polygon
+    meets every row of the interval (then the polygon is not empty and the reduction
+    exact); otherwise all rows are kept and used. ``keep`` (L,) receives the marks.
     See :func:`_level` for ``margin``.
     """
     n1 = free.size
@@ -514,15 +519,64 @@ def backward(ptr, p, q, r, free, fval, clo, chi, margin):
     B = np.empty(L)
     up = np.empty(L + 1, np.int64)
     lw = np.empty(L + 1, np.int64)
+    mmax = 0
+    for k in range(N):
+        mmax = max(mmax, ptr[k + 1] - ptr[k])
+    un = np.empty(mmax)
+    vn = np.empty(mmax)
+    wn = np.empty(mmax)
+    idx = np.empty(mmax + 1, np.int64)
+    kp = np.empty(mmax)
+    kq = np.empty(mmax)
+    kr = np.empty(mmax)
+    kptr = np.zeros(2, np.int64)
     if free[N]:
         clo[N], chi[N] = 0.0, INF
     else:
         clo[N], chi[N] = fval[N], fval[N]
     for k in range(N - 1, -1, -1):
-        res = _level(k, ptr, p, q, r, free[k], free[k + 1], clo[k + 1], chi[k + 1], margin,
-                     A, B, up, lw)
-        if not res[0]:
-            return k
+        a0 = ptr[k]
+        m = ptr[k + 1] - a0
+        done = False
+        if reduce and free[k] and m > 0:
+            tf = free[k + 1]
+            tlo = clo[k + 1] if tf else -INF
+            thi = chi[k + 1] if tf else INF
+            nk = _reduce_interval(a0, m, p, q, r, 0.0, tlo, thi, eps, un, vn, wn, idx, keep)
+            n = 0
+            for j in range(a0, a0 + m):
+                if keep[j]:
+                    kp[n], kq[n], kr[n] = p[j], q[j], r[j]
+                    n += 1
+            kptr[1] = nk
+            res = _level(0, kptr, kp, kq, kr, True, tf, clo[k + 1], chi[k + 1], margin,
+                         A, B, up, lw)
+            if res[0]:
+                # a witness point of the reduced polygon: t = T1, x within its range there
+                tw = res[1] if tf else 0.0
+                xl = 0.0
+                xh = INF
+                for j in range(nk):
+                    if kp[j] > 0.0:
+                        xh = min(xh, (kr[j] - kq[j] * tw) / kp[j])
+                    elif kp[j] < 0.0:
+                        xl = max(xl, (kr[j] - kq[j] * tw) / kp[j])
+                xw = xl if xh == INF else 0.5 * (xl + xh)
+                ok = xl <= xh + 1e-12 * (abs(xl) + abs(xh))
+                for j in range(a0, a0 + m):
+                    if not ok:
+                        break
+                    lhs = p[j] * xw + q[j] * tw
+                    ok = lhs - r[j] <= 1e-12 * (abs(r[j]) + abs(p[j] * xw) + abs(q[j] * tw))
+                done = ok
+        if not done:
+            if reduce:
+                for j in range(a0, a0 + m):
+                    keep[j] = True
+            res = _level(k, ptr, p, q, r, free[k], free[k + 1], clo[k + 1], chi[k + 1],
+                         margin, A, B, up, lw)
+            if not res[0]:
+                return k
         if free[k]:
             clo[k], chi[k] = res[9], res[13]
         else:
@@ -650,41 +704,6 @@ def kkt(ds, free, k, p, q, r, a, y, z):
             gmax = max(gmax, abs(g0[i]))
             comp += a[i] * z[i]
     return T, viol / (1.0 + rnorm), dual / (1.0 + gmax), comp / T
-
-
-@njit(cache=True)
-def greedy(ptr, p, q, r, free, fval, clo, chi, a):
-    """A feasible profile from the controllable sets: a_0 its largest value, then each
-    a_{k+1} the largest value in C[k+1] the rows of interval k allow (toppra's forward pass).
-
-    Returns the first interval at which rounding left no room (-1 if none); from there on
-    the profile is clamped, not feasible.
-    """
-    n1 = free.size
-    N = n1 - 1
-    bad = -1
-    a[0] = chi[0] if free[0] else fval[0]
-    for k in range(N):
-        x = a[k] if free[k] else 0.0  # substituted rows have p = 0 at a prescribed a_k
-        if not free[k + 1]:
-            a[k + 1] = fval[k + 1]
-            continue
-        tl = clo[k + 1]
-        tu = chi[k + 1]
-        for e in range(ptr[k], ptr[k + 1]):
-            qe = q[e]
-            rem = r[e] - p[e] * x
-            if qe > 0.0:
-                tu = min(tu, rem / qe)
-            elif qe < 0.0:
-                tl = max(tl, rem / qe)
-        if tu < tl and bad < 0:
-            bad = k
-        v = max(tu, tl) if tu < tl else tu
-        if v == INF:
-            v = tl if tl > 0.0 else 1.0
-        a[k + 1] = v
-    return bad
 
 
 # -- the whole solve, one call ------------------------------------------------------------------
@@ -829,84 +848,79 @@ def finish(free, af, order, wn, scale, x, y, z, L):
 
 
 @njit(cache=True)
-def reduce_rows(ptr, ps, qs, rs, order, free, clo, chi, eps):
-    """Drop rows implied by the other rows of their interval, a_k >= 0 and
-    a_{k+1} in C[k+1] (the controllable set: it depends on later intervals only, so the
-    feasible set is unchanged).
+def _reduce_interval(a0, m, ps, qs, rs, xlo, tlo, thi, eps, un, vn, wn, idx, keep):
+    """Mark in ``keep`` the rows a0..a0+m-1 of one interval not implied by the others and by
+    x >= xlo, t in [tlo, thi] (given the polygon is not empty); returns how many.
 
     Row j is kept iff its line p x + q t = r meets the polygon of the others in a segment
     of length > -eps (relative), so rows that only touch a vertex are kept too: dropping is
     conservative. Exact parallels: the tighter one stays (the lower index among equals).
-    Returns the compacted (ptr, ps, qs, rs, order).
+    If the polygon is empty the marks mean nothing: the caller checks a witness point.
     """
+    for jj in range(m):
+        j = a0 + jj
+        nrm = 1.0 / math.hypot(ps[j], qs[j])
+        un[jj] = ps[j] * nrm
+        vn[jj] = qs[j] * nrm
+        wn[jj] = rs[j] * nrm
+    # the inner loop tries first the row closest to the origin and the rows kept so far:
+    # they drop most others; then all rows
+    imin = 0
+    for i2 in range(1, m):
+        if wn[i2] < wn[imin]:
+            imin = i2
+    nk = 0
+    idx[0] = imin
+    for jj in range(m):
+        keep[a0 + jj] = False
+        pj, qj, rj = un[jj], vn[jj], wn[jj]
+        x0, t0 = rj * pj, rj * qj  # closest point of the line to the origin
+        dx, dt = -qj, pj  # unit direction
+        lo, hi = -INF, INF
+        if dx > 0.0:
+            lo = max(lo, (xlo - x0) / dx)
+        elif dx < 0.0:
+            hi = min(hi, (xlo - x0) / dx)
+        elif x0 < xlo:
+            hi = -INF
+        if dt > 0.0:
+            lo = max(lo, (tlo - t0) / dt)
+            hi = min(hi, (thi - t0) / dt)
+        elif dt < 0.0:
+            lo = max(lo, (thi - t0) / dt)
+            hi = min(hi, (tlo - t0) / dt)
+        elif t0 < tlo or t0 > thi:
+            hi = -INF
+        tol = -eps * (1.0 + abs(rj))
+        for i2 in range(nk + 1 + m):
+            if not hi - lo > tol:
+                break
+            ii = idx[i2] if i2 <= nk else i2 - nk - 1
+            if ii == jj:
+                continue
+            pi, qi = un[ii], vn[ii]
+            c = pi * dx + qi * dt
+            v = wn[ii] - (pi * x0 + qi * t0)
+            if c > 1e-15:
+                hi = min(hi, v / c)
+            elif c < -1e-15:
+                lo = max(lo, v / c)
+            elif v < 0.0 or (v == 0.0 and ii < jj and pi * pj + qi * qj > 0.0):
+                hi = -INF
+        if hi - lo > tol:
+            keep[a0 + jj] = True
+            nk += 1
+            idx[nk] = jj
+    return nk
+
+
+@njit(cache=True)
+def compact(ptr, ps, qs, rs, order, keep):
+    """The rows with ``keep``: (ptr, ps, qs, rs, order) compacted."""
     n1 = ptr.size
     N = n1 - 1
-    La = ps.size
-    keep = np.zeros(La, np.bool_)
-    mmax = 0
-    for k in range(N):
-        mmax = max(mmax, ptr[k + 1] - ptr[k])
-    un = np.empty(mmax)
-    vn = np.empty(mmax)
-    wn = np.empty(mmax)
-    idx = np.empty(mmax, np.int64)
-    for k in range(N):
-        a0 = ptr[k]
-        m = ptr[k + 1] - a0
-        for jj in range(m):
-            j = a0 + jj
-            nrm = 1.0 / math.hypot(ps[j], qs[j])
-            un[jj] = ps[j] * nrm
-            vn[jj] = qs[j] * nrm
-            wn[jj] = rs[j] * nrm
-        # the inner loop tries the rows closest to the origin first: they drop most others
-        for i2 in range(m):  # insertion sort of the indices by wn
-            v = wn[i2]
-            j2 = i2 - 1
-            while j2 >= 0 and wn[idx[j2]] > v:
-                idx[j2 + 1] = idx[j2]
-                j2 -= 1
-            idx[j2 + 1] = i2
-        tlo = clo[k + 1] if free[k + 1] else -INF
-        thi = chi[k + 1] if free[k + 1] else INF
-        xlo = 0.0 if free[k] else -INF
-        for jj in range(m):
-            pj, qj, rj = un[jj], vn[jj], wn[jj]
-            x0, t0 = rj * pj, rj * qj  # closest point of the line to the origin
-            dx, dt = -qj, pj  # unit direction
-            lo, hi = -INF, INF
-            # x >= xlo, t in [tlo, thi]
-            if dx > 0.0:
-                lo = max(lo, (xlo - x0) / dx)
-            elif dx < 0.0:
-                hi = min(hi, (xlo - x0) / dx)
-            if dt > 0.0:
-                lo = max(lo, (tlo - t0) / dt)
-                hi = min(hi, (thi - t0) / dt)
-            elif dt < 0.0:
-                lo = max(lo, (thi - t0) / dt)
-                hi = min(hi, (tlo - t0) / dt)
-            elif t0 < tlo or t0 > thi:
-                hi = -INF
-            tol = -eps * (1.0 + abs(rj))
-            for i2 in range(m):
-                if not hi - lo > tol:
-                    break
-                ii = idx[i2]
-                if ii == jj:
-                    continue
-                pi, qi = un[ii], vn[ii]
-                c = pi * dx + qi * dt
-                v = wn[ii] - (pi * x0 + qi * t0)
-                if c > 1e-15:
-                    hi = min(hi, v / c)
-                elif c < -1e-15:
-                    lo = max(lo, v / c)
-                elif v < 0.0 or (v == 0.0 and ii < jj and pi * pj + qi * qj > 0.0):
-                    hi = -INF
-            keep[a0 + jj] = hi - lo > tol
     n = 0
-    for j in range(La):
+    for j in range(ps.size):
         if keep[j]:
             n += 1
     ptr2 = np.empty(n1, np.int64)

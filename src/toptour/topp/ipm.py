@@ -97,7 +97,8 @@ class IpmResult:
         The internal unit of ``a`` (geometric mean of the finite controllable-set maxima).
     message : str
     times : dict
-        Seconds in "propagation" (with substitution and sorting), "ipm" and "total".
+        Seconds in "propagation" (with substitution and sorting), "reduce+setup" (row
+        reduction, scaling, start), "ipm" (the iterations) and "total".
     """
 
     status: str
@@ -216,8 +217,10 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
         ds, k, p, q, r, fixed_index, fixed_value, _MARGIN)
     clo = np.empty(N + 1)
     chi = np.empty(N + 1)
+    keep = np.ones(ps.size, dtype=bool)
     if code == _k.CORE_IPM:
-        info = _k.backward(ptr, ps, qs, rs, free, af, clo, chi, _MARGIN)
+        info = _k.backward(ptr, ps, qs, rs, free, af, clo, chi, _MARGIN, bool(reduce), 1e-12,
+                           keep)
         if info >= 0:
             code = _k.CORE_EMPTY
     t1 = time.perf_counter()
@@ -247,11 +250,13 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
         return _fail("solver_error", f"propagation found interval {info} infeasible but "
                      f"its Farkas vector does not verify", t0, times=times)
     if reduce:
-        ptr, ps, qs, rs, order = _k.reduce_rows(ptr, ps, qs, rs, order, free, clo, chi,
-                                                 1e-12)
+        ptr, ps, qs, rs, order = _k.compact(ptr, ps, qs, rs, order, keep)
     scale, wn, x, s, yv, zv = _k.setup(ptr, ps, qs, rs, free, af, chi, fixed_value)
     if warm_start is not None and warm_start.a is not None:
         _warm(warm_start, order, ptr, ps, qs, rs, free, wn, scale, x, s, yv, zv, L)
+    t1b = time.perf_counter()
+    times["reduce+setup"] = t1b - t1
+    t1 = t1b
     hist = np.zeros((max_iter + 1, 4))
     st, it, _, _, _, _ = _k.ipm(ds, free, ptr, ps, qs, rs, x, s, yv, zv, float(tol),
                                 int(max_iter), hist)
