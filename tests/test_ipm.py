@@ -323,3 +323,22 @@ def test_warm_start_gives_the_same_optimum(paper):
         warm = solve_ipm(*ca.args(), warm_start=first)
         assert cold.status == warm.status == "optimal"
         assert warm.objective == pytest.approx(cold.objective, rel=1e-8)
+
+
+def test_empty_interval_polygon_is_infeasible_with_or_without_reduction():
+    """Rows a_1 <= 1 and a_1 >= 2 on one interval: each alone looks redundant to a 2-D
+    clipping test (their lines miss each other's half-plane); the reduction must not drop
+    them."""
+    ds = np.full(3, 1 / 3)
+    k = np.array([0, 1, 1, 2])
+    p = np.array([-1.0, 1.0, -1.0, 1.0])
+    q = np.array([1.0, 0.0, 0.0, 1.0])
+    r = np.array([5.0, 1.0, -2.0, 5.0])
+    for reduce in (True, False):
+        res = solve_ipm(ds, k, p, q, r, [0, 3], [0.0, 0.0], reduce=reduce)
+        assert res.status == "infeasible"
+        _assert_farkas(res.certificate, ds, k, p, q, r, [0, 3], [0.0, 0.0])
+    r[2] = -0.5  # now 0.5 <= a_1 <= 1: feasible
+    res = solve_ipm(ds, k, p, q, r, [0, 3], [0.0, 0.0])
+    assert res.status == "optimal"
+    assert 0.5 - 1e-8 <= res.a[1] <= 1 + 1e-8

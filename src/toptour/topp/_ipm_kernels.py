@@ -345,6 +345,9 @@ def ipm(ds, free, ptr, p, q, r, x, s, y, z, tol, max_iter, hist):
                     ad = min(ad, -y[e] / dye)
         alpha = min(1.0, 0.99 * min(ap, ad))
         hist[it, 3] = alpha
+        if not alpha > 1e-12:
+            status = IPM_STALLED
+            break
         for i in range(n1):
             if free[i]:
                 x[i] += alpha * dx[i]

@@ -20,6 +20,10 @@ Algorithm (:func:`solve_ipm`):
    contradict are traced back through the levels that produced them into a Farkas vector
    ``y >= 0`` with ``G^T y >= 0`` on the free ``a`` and ``r^T y < 0``, checked before
    "infeasible" is reported. The sets also give the scale of ``a``.
+   In the same pass each interval's rows are reduced to those not implied by the others,
+   ``a_k >= 0`` and ``a_{k+1}`` in the next set (a 2-D clipping test; the reduced polygon is
+   used only if a point of it meets every row of the interval): 2400 -> ~830 rows for the
+   paper example at N = 200, 8800 -> ~500 for the six-axis one.
 3. Mehrotra predictor-corrector on the smooth program in ``x = a / scale`` with rows
    normalized: Newton on the exact (tridiagonal) Hessian of T, slacks for the rows and
    multipliers for ``x >= 0``; one LDL^T of the tridiagonal matrix per iteration. The loops
@@ -213,6 +217,9 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
         raise ValueError(f"k: row intervals must lie in 0..{N - 1}")
     if fixed_value.shape != fixed_index.shape or np.any(fixed_value < 0):
         raise ValueError("fixed_index, fixed_value: same shape and values >= 0 required")
+    if not (np.isfinite(p).all() and np.isfinite(q).all() and np.isfinite(r).all()
+            and np.isfinite(fixed_value).all()):
+        raise ValueError("p, q, r, fixed_value: must be finite")
     code, info, free, af, p2, q2, r2, order, ptr, ps, qs, rs = _k.prepare(
         ds, k, p, q, r, fixed_index, fixed_value, _MARGIN)
     clo = np.empty(N + 1)
