@@ -12,6 +12,9 @@ from toptour.timing import SCHEMES
 from toptour.topp.convex import solve_convex
 from toptour.topp.ipm import canonical_arrays, solve_discretization, solve_ipm
 
+# without numba the kernels run as plain Python: correct, but far too slow for this file
+pytest.importorskip("numba")
+
 #: the two orders of the paper example known feasible with 2 m/s knot speeds
 KNOT_FEASIBLE = ([4, 3, 7, 2, 9, 10, 8, 5, 0, 6, 1], [4, 3, 5, 9, 10, 8, 0, 7, 1, 2, 6])
 N_ORDERS = 30  # random orders per (example, scheme, N); benchmarks/ipm.py --validate: 200

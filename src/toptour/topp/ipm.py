@@ -41,6 +41,10 @@ import numpy as np
 
 from . import _ipm_kernels as _k
 
+#: True when the kernels are compiled (numba installed); without numba they run as plain
+#: Python (correct, ~100x slower): an integration should then prefer Clarabel
+FAST = _k.HAVE_NUMBA
+
 #: kernel status codes -> text
 _KERNEL = {_k.IPM_OPTIMAL: "converged", _k.IPM_MAX_ITER: "iteration limit",
            _k.IPM_STALLED: "stalled", _k.IPM_NUMERICAL: "Newton matrix not positive definite"}
