@@ -51,54 +51,67 @@ def objective(x, ds):
 
 @njit(cache=True)
 def _derivatives(x, ds, free, g, hd, ho):
-    """Gradient g (N+1,) and tridiagonal Hessian (hd (N+1,), ho (N,)) of T at x (free only)."""
+    """Gradient g (N+1,) and tridiagonal Hessian (hd (N+1,), ho (N,)) of T at x (free only).
+
+    With u = sqrt(x_k), v = sqrt(x_{k+1}), w = u + v, the term 2 ds / w has
+    dT/dx_k = -ds / (u w^2), d2T/dx_k^2 = ds (w + 2u) / (2 u^3 w^3), d2T/dx_k dx_{k+1} =
+    ds / (u v w^3). One square root and one reciprocal per point and per interval.
+    """
     N = ds.size
     g[:] = 0.0
     hd[:] = 0.0
     ho[:] = 0.0
     T = 0.0
+    u = math.sqrt(x[0])
+    iu = 1.0 / u if free[0] else 0.0
     for k in range(N):
-        u = math.sqrt(x[k])
         v = math.sqrt(x[k + 1])
+        fv = free[k + 1]
+        iv = 1.0 / v if fv else 0.0
         w = u + v
+        iw = 1.0 / w
         d = ds[k]
-        T += 2.0 * d / w
-        w2 = w * w
-        w3 = w2 * w
+        T += 2.0 * d * iw
+        diw2 = d * iw * iw
+        diw3 = diw2 * iw
         if free[k]:
-            g[k] -= d / (u * w2)
-            hd[k] += d * (w + 2.0 * u) / (2.0 * u * u * u * w3)
-        if free[k + 1]:
-            g[k + 1] -= d / (v * w2)
-            hd[k + 1] += d * (w + 2.0 * v) / (2.0 * v * v * v * w3)
-        if free[k] and free[k + 1]:
-            ho[k] = d / (u * v * w3)
+            g[k] -= diw2 * iu
+            hd[k] += 0.5 * diw3 * (w + 2.0 * u) * iu * iu * iu
+            if fv:
+                ho[k] = diw3 * iu * iv
+        if fv:
+            g[k + 1] -= diw2 * iv
+            hd[k + 1] += 0.5 * diw3 * (w + 2.0 * v) * iv * iv * iv
+        u = v
+        iu = iv
     return T
 
 
-# -- banded algebra -----------------------------------------------------------------------------
 @njit(cache=True)
 def _ldl(md, mo, dd, ll):
-    """LDL^T of the SPD tridiagonal (md (n,), mo (n-1,)): D in dd, unit-lower L in ll."""
+    """LDL^T of the SPD tridiagonal (md (n,), mo (n-1,)): 1/D in dd, unit-lower L in ll."""
     n = md.size
-    dd[0] = md[0]
+    if not md[0] > 0.0:
+        return False
+    dd[0] = 1.0 / md[0]
     for i in range(1, n):
-        li = mo[i - 1] / dd[i - 1]
+        li = mo[i - 1] * dd[i - 1]
         ll[i - 1] = li
-        dd[i] = md[i] - li * mo[i - 1]
-        if not dd[i] > 0.0:
+        di = md[i] - li * mo[i - 1]
+        if not di > 0.0:
             return False
-    return dd[0] > 0.0
+        dd[i] = 1.0 / di
+    return True
 
 
 @njit(cache=True)
 def _ldl_solve(dd, ll, b):
-    """Solve (L D L^T) x = b in place."""
+    """Solve (L D L^T) x = b in place (dd holds 1/D)."""
     n = dd.size
     for i in range(1, n):
         b[i] -= ll[i - 1] * b[i - 1]
     for i in range(n):
-        b[i] /= dd[i]
+        b[i] *= dd[i]
     for i in range(n - 2, -1, -1):
         b[i] -= ll[i] * b[i + 1]
 
@@ -158,6 +171,7 @@ def ipm(ds, free, ptr, p, q, r, x, s, y, z, tol, max_iter, hist):
     dz_a = np.empty(n1)
     dx = np.empty(n1)
     dz = np.empty(n1)
+    ix = np.zeros(n1)
     rnorm = 0.0
     for e in range(L):
         rnorm = max(rnorm, abs(r[e]))
@@ -172,7 +186,11 @@ def ipm(ds, free, ptr, p, q, r, x, s, y, z, tol, max_iter, hist):
         T = _derivatives(x, ds, free, g, hd, ho)
         # -- pass A: update s, y; residuals; Newton matrix; sums -----------------------
         for i in range(n1):
-            md[i] = hd[i] + (z[i] / x[i] if free[i] else 0.0)
+            if free[i]:
+                ix[i] = 1.0 / x[i]
+                md[i] = hd[i] + z[i] * ix[i]
+            else:
+                md[i] = hd[i]
         comp = 0.0
         rpmax = 0.0
         for k in range(N):
@@ -265,7 +283,7 @@ def ipm(ds, free, ptr, p, q, r, x, s, y, z, tol, max_iter, hist):
             if free[i]:
                 dxi = b[i]
                 dx_a[i] = dxi
-                dzi = -z[i] - z[i] / x[i] * dxi
+                dzi = -z[i] - z[i] * ix[i] * dxi
                 dz_a[i] = dzi
                 if dxi < 0.0:
                     ap = min(ap, -x[i] / dxi)
@@ -311,7 +329,7 @@ def ipm(ds, free, ptr, p, q, r, x, s, y, z, tol, max_iter, hist):
                         - ((sw_p[i] if lp else 0.0) + (sw_q[i - 1] if rq else 0.0))
                         + ((sc_p[i] if lp else 0.0) + (sc_q[i - 1] if rq else 0.0))
                         - smu * ((si_p[i] if lp else 0.0) + (si_q[i - 1] if rq else 0.0))
-                        - (dx_a[i] * dz_a[i] - smu) / x[i])
+                        - (dx_a[i] * dz_a[i] - smu) * ix[i])
             else:
                 b[i] = 0.0
         _ldl_solve(dd, ll, b)
@@ -321,7 +339,7 @@ def ipm(ds, free, ptr, p, q, r, x, s, y, z, tol, max_iter, hist):
             if free[i]:
                 dxi = b[i]
                 dx[i] = dxi
-                dzi = (-(x[i] * z[i] + dx_a[i] * dz_a[i] - smu) - z[i] * dxi) / x[i]
+                dzi = (-(x[i] * z[i] + dx_a[i] * dz_a[i] - smu) - z[i] * dxi) * ix[i]
                 dz[i] = dzi
                 if dxi < 0.0:
                     ap = min(ap, -x[i] / dxi)
@@ -905,9 +923,11 @@ def _reduce_interval(a0, m, ps, qs, rs, xlo, tlo, thi, eps, un, vn, wn, idx, kee
             c = pi * dx + qi * dt
             v = wn[ii] - (pi * x0 + qi * t0)
             if c > 1e-15:
-                hi = min(hi, v / c)
+                if v < hi * c:  # divide only when the bound tightens
+                    hi = v / c
             elif c < -1e-15:
-                lo = max(lo, v / c)
+                if v < lo * c:
+                    lo = v / c
             elif v < 0.0 or (v == 0.0 and ii < jj and pi * pj + qi * qj > 0.0):
                 hi = -INF
         if hi - lo > tol:
