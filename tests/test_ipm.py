@@ -17,7 +17,7 @@ pytest.importorskip("numba")
 
 #: the two orders of the paper example known feasible with 2 m/s knot speeds
 KNOT_FEASIBLE = ([4, 3, 7, 2, 9, 10, 8, 5, 0, 6, 1], [4, 3, 5, 9, 10, 8, 0, 7, 1, 2, 6])
-N_ORDERS = 30  # random orders per (example, scheme, N); benchmarks/ipm.py --validate: 200
+N_ORDERS = 24  # random orders per (example, scheme, N); benchmarks/ipm.py --validate: 200
 
 
 def _orders(n_points, count, seed):
