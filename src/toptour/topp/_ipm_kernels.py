@@ -28,27 +28,14 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
 INF = np.inf
 
-# status codes of _ipm
+# status codes of ipm()
 IPM_OPTIMAL = 0
 IPM_MAX_ITER = 1
 IPM_STALLED = 2
 IPM_NUMERICAL = 3
 
 
-# -- objective --------------------------------------------------------------------------------
-@njit(cache=True)
-def objective(x, ds):
-    """T(x) = sum_k 2 ds_k / (sqrt(x_k) + sqrt(x_{k+1})) (inf where both ends are 0)."""
-    N = ds.size
-    T = 0.0
-    for k in range(N):
-        w = math.sqrt(max(x[k], 0.0)) + math.sqrt(max(x[k + 1], 0.0))
-        if w <= 0.0:
-            return INF
-        T += 2.0 * ds[k] / w
-    return T
-
-
+# -- objective ---------------------------------------------------------------------------------
 @njit(cache=True)
 def _derivatives(x, ds, free, g, hd, ho):
     """Gradient g (N+1,) and tridiagonal Hessian (hd (N+1,), ho (N,)) of T at x (free only).
@@ -880,7 +867,7 @@ def _reduce_interval(a0, m, ps, qs, rs, xlo, tlo, thi, eps, un, vn, wn, idx, kee
     """
     for jj in range(m):
         j = a0 + jj
-        nrm = 1.0 / math.hypot(ps[j], qs[j])
+        nrm = 1.0 / math.sqrt(ps[j] * ps[j] + qs[j] * qs[j])
         un[jj] = ps[j] * nrm
         vn[jj] = qs[j] * nrm
         wn[jj] = rs[j] * nrm
