@@ -159,6 +159,11 @@ def canonical_arrays(disc) -> CanonicalArrays:
                            sigma=sr.sigma)
 
 
+def _c_array(a, dtype):
+    a = np.ascontiguousarray(a, dtype=dtype)
+    return a if a.flags.writeable else a.copy()
+
+
 def _fail(status, message, t0, certificate=None, iterations=0, scale=1.0, times=None):
     times = dict(times or {})
     times["total"] = time.perf_counter() - t0
@@ -203,15 +208,17 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
     IpmResult
     """
     t0 = time.perf_counter()
-    ds = np.ascontiguousarray(ds, dtype=float)
+    # writable C arrays of one dtype each: a read-only array (the grid's ds is one) would
+    # make numba compile a second version of every kernel
+    ds = _c_array(ds, float)
     N = ds.size
-    k = np.ascontiguousarray(k, dtype=np.int64)
-    p = np.ascontiguousarray(p, dtype=float)
-    q = np.ascontiguousarray(q, dtype=float)
-    r = np.ascontiguousarray(r, dtype=float)
+    k = _c_array(k, np.int64)
+    p = _c_array(p, float)
+    q = _c_array(q, float)
+    r = _c_array(r, float)
     L = k.size
-    fixed_index = np.asarray(fixed_index, dtype=np.int64)
-    fixed_value = np.asarray(fixed_value, dtype=float)
+    fixed_index = _c_array(fixed_index, np.int64)
+    fixed_value = _c_array(fixed_value, float)
     if N < 1 or np.any(ds <= 0):
         raise ValueError(f"ds: need N >= 1 positive intervals, got {ds}")
     if not (p.shape == q.shape == r.shape == (L,)):
