@@ -333,10 +333,14 @@ def _check_farkas(y, k, p2, q2, r2, free, k_fail) -> Farkas | None:
     return Farkas(y=y, bound=bound, interval=int(k_fail))
 
 
-def solve_discretization(disc, tol: float = 1e-9, max_iter: int = 80):
+def solve_discretization(disc, tol: float = 1e-9, max_iter: int = 80, explain: bool = True):
     """Solve a :class:`~toptour.timing.Discretization`; a Parameterization like
     :func:`toptour.topp.convex.solve_convex` returns (``stats.solver == "ipm"``), with the
-    :class:`IpmResult` in ``extra["ipm"]`` (multipliers in the units of ``scaled_rows``)."""
+    :class:`IpmResult` in ``extra["ipm"]`` (multipliers in the units of ``scaled_rows``).
+
+    ``explain``: name the prescribed speed behind an infeasibility as ``solve_convex`` does
+    (``disc.explain_fixed()``, ~0.5 ms at N = 200, more than the solve); False keeps the
+    solver's own message (the interval where the controllable set became empty)."""
     from ..result import SolverStats, make_result
 
     t0 = time.perf_counter()
@@ -352,7 +356,7 @@ def solve_discretization(disc, tol: float = 1e-9, max_iter: int = 80):
                         extra={"sigma": ca.sigma, "objective": res.objective / np.sqrt(ca.sigma)})
     a = None if res.a is None else res.a * ca.sigma
     message = res.message
-    if res.status == "infeasible":
+    if res.status == "infeasible" and explain:
         message = disc.explain_fixed() or res.message
     return make_result(disc, a, res.status, stats, "convex", message,
                        extra={"backend": "ipm", "ipm": res})
