@@ -345,3 +345,23 @@ def test_empty_interval_polygon_is_infeasible_with_or_without_reduction():
     res = solve_ipm(ds, k, p, q, r, [0, 3], [0.0, 0.0])
     assert res.status == "optimal"
     assert 0.5 - 1e-8 <= res.a[1] <= 1 + 1e-8
+
+
+def test_solve_discretization_infeasible_messages(paper_knots):
+    for order in _orders(paper_knots.n_points, 10, 21):
+        disc = paper_knots.timing(order).discretize(100)
+        if disc.infeasible:
+            continue
+        ref = solve_convex(disc)
+        res = solve_discretization(disc)
+        if ref.status != "infeasible":
+            continue
+        assert res.status == "infeasible" and res.duration == float("inf")
+        if disc.explain_fixed() is not None:  # the same explanation as solve_convex gives
+            assert res.message == ref.message
+        else:
+            assert "Farkas" in res.message
+        quick = solve_discretization(disc, explain=False)
+        assert quick.status == "infeasible" and "Farkas" in quick.message
+        return
+    pytest.fail("no infeasible order found")
