@@ -28,8 +28,10 @@ Algorithm (:func:`solve_ipm`):
    normalized: Newton on the exact (tridiagonal) Hessian of T, slacks for the rows and
    multipliers for ``x >= 0``; one LDL^T of the tridiagonal matrix per iteration. The loops
    are compiled with numba (:mod:`._ipm_kernels`).
-4. "optimal" only when the relative primal and dual residuals and the relative gap
-   ``(s.y + a.z) / T`` are within ``tol``; these are recomputed in the given units.
+4. "optimal" only when the IPM met ``tol`` on the relative primal and dual residuals and
+   the relative gap ``(s.y + a.z) / T`` and the same residuals, recomputed from the returned
+   ``a, y, z`` in the given units (every row, dropped ones too), are within ``10 tol``;
+   within 1e-6 it is "inaccurate", else "solver_error" (the caller falls back to Clarabel).
 """
 
 from __future__ import annotations
