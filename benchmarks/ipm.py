@@ -34,10 +34,16 @@ import time
 import numpy as np
 
 import toptour
-from toptour.timing import SCHEMES
 from toptour.topp import _ipm_kernels as kern
-from toptour.topp.convex import solve_convex
-from toptour.topp.ipm import canonical_arrays, solve_discretization, solve_ipm
+from toptour.topp.ipm import _result_api, canonical_arrays, solve_discretization, solve_ipm
+from toptour.topp.ipm import _scaled_rows as scaled_rows
+
+try:  # the redesigned package (main)
+    from toptour.topp.discretization import SCHEMES
+    from toptour.topp.solvers.clarabel_ import solve_clarabel as solve_convex
+except ImportError:  # this file's base
+    from toptour.timing import SCHEMES
+    from toptour.topp.convex import solve_convex
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 try:
@@ -150,8 +156,7 @@ def profile(prob, N, n_orders, seed):
     """Where the whole ipm evaluation's time goes (ms per order, medians), and cProfile."""
     rng = np.random.default_rng(seed)
     orders = [rng.permutation(prob.n_points) for _ in range(n_orders)]
-    from toptour.result import SolverStats, make_result
-    from toptour.topp.convex import scaled_rows
+    SolverStats, make_result, _ = _result_api()
 
     parts = {k: [] for k in ("prob.timing(order) (path)", "discretize(N, 'hull')",
                              "  of which rows_at (path data + dynamics)",
@@ -160,7 +165,8 @@ def profile(prob, N, n_orders, seed):
                              "solve_ipm", "  of which substitution, sort, propagation",
                              "  of which row reduction, scaling, start",
                              "  of which IPM iterations", "make_result",
-                             "total (path + discretize + canonical_arrays + solve + result)")}
+                             "sum of the medians: path + discretize + canonical_arrays + "
+                             "solve_ipm + make_result")}
     solve_discretization(prob.timing(orders[0]).discretize(N))
     for _ in range(5):
         for o in orders:
@@ -189,16 +195,19 @@ def profile(prob, N, n_orders, seed):
             assert res_raw.status == res.status
             if res.status == "optimal":
                 assert abs(res_raw.objective / (res.objective / np.sqrt(ca.sigma)) - 1) < 1e-8
-            total = (t1 - t0) + (t2 - t1) + (t3 - t2c) + (t4 - t3a) + (t5 - t4)
             for k, v in zip(parts, (t1 - t0, t2 - t1, t2b - t2a, t2c - t2b, t3 - t2c, t3a - t3,
                                     t4 - t3a, res.times["propagation"],
                                     res.times.get("reduce+setup", 0.0), res.times.get("ipm", 0.0),
-                                    t5 - t4, total), strict=True):
+                                    t5 - t4, 0.0), strict=True):
                 parts[k].append(v * 1e3)
+    med = {k: statistics.median(v) for k, v in parts.items()}
+    last = list(parts)[-1]
+    med[last] = sum(med[k] for k in list(parts)[:2]) + sum(
+        med[k] for k in ("canonical_arrays (scaled_rows + glue)", "solve_ipm", "make_result"))
     print(f"\n## whole ipm evaluation at N = {N} (hull), ms per order, median of "
           f"{5 * n_orders}")
-    for k, v in parts.items():
-        print(f"  {k:44s} {statistics.median(v):8.3f}")
+    for k, v in med.items():
+        print(f"  {k:44s} {v:8.3f}")
     pr = cProfile.Profile()
     pr.enable()
     for o in orders:

@@ -8,9 +8,18 @@ import numpy as np
 import pytest
 
 import toptour
-from toptour.timing import SCHEMES
-from toptour.topp.convex import solve_convex
 from toptour.topp.ipm import canonical_arrays, solve_discretization, solve_ipm
+
+try:  # the redesigned package (main)
+    from toptour.topp.diagnose import explain_fixed
+    from toptour.topp.discretization import SCHEMES
+    from toptour.topp.solvers.clarabel_ import solve_clarabel as solve_convex
+except ImportError:  # this file's base
+    from toptour.timing import SCHEMES
+    from toptour.topp.convex import solve_convex
+
+    def explain_fixed(disc):
+        return disc.explain_fixed()
 
 # without numba the kernels run as plain Python: correct, but far too slow for this file
 pytest.importorskip("numba")
@@ -357,7 +366,7 @@ def test_solve_discretization_infeasible_messages(paper_knots):
         if ref.status != "infeasible":
             continue
         assert res.status == "infeasible" and res.duration == float("inf")
-        if disc.explain_fixed() is not None:  # the same explanation as solve_convex gives
+        if explain_fixed(disc) is not None:  # the same explanation as solve_convex gives
             assert res.message == ref.message
         else:
             assert "Farkas" in res.message

@@ -150,11 +150,30 @@ class CanonicalArrays:
         return (self.ds, self.k, self.p, self.q, self.r, self.fixed_index, self.fixed_value)
 
 
+def _scaled_rows(disc):
+    try:  # the redesigned package: toptour.topp.scaling
+        from .scaling import scaled_rows
+    except ImportError:  # this module's base: toptour.topp.convex
+        from .convex import scaled_rows
+    return scaled_rows(disc)
+
+
+def _result_api():
+    """(SolverStats, make_result, explain_fixed) of whichever package layout is installed."""
+    try:
+        from .diagnose import explain_fixed
+        from .result import SolverStats, make_result
+    except ImportError:
+        from ..result import SolverStats, make_result
+
+        def explain_fixed(disc):
+            return disc.explain_fixed()
+    return SolverStats, make_result, explain_fixed
+
+
 def canonical_arrays(disc) -> CanonicalArrays:
     """The one place that turns a Discretization into :func:`solve_ipm`'s arrays."""
-    from .convex import scaled_rows
-
-    sr = scaled_rows(disc)
+    sr = _scaled_rows(disc)
     return CanonicalArrays(ds=disc.grid.ds, k=sr.k, p=sr.p, q=sr.q, r=sr.rhs,
                            fixed_index=np.asarray(disc.fixed_index),
                            fixed_value=np.asarray(disc.fixed_value, dtype=float) / sr.sigma,
@@ -341,10 +360,9 @@ def solve_discretization(disc, tol: float = 1e-9, max_iter: int = 80, explain: b
     :class:`IpmResult` in ``extra["ipm"]`` (multipliers in the units of ``scaled_rows``).
 
     ``explain``: name the prescribed speed behind an infeasibility as ``solve_convex`` does
-    (``disc.explain_fixed()``, ~0.5 ms at N = 200, more than the solve); False keeps the
+    (``explain_fixed``, ~0.5 ms at N = 200, more than the solve); False keeps the
     solver's own message (the interval where the controllable set became empty)."""
-    from ..result import SolverStats, make_result
-
+    SolverStats, make_result, explain_fixed = _result_api()
     t0 = time.perf_counter()
     if disc.infeasible:
         return make_result(disc, None, "infeasible", SolverStats(solver="ipm"), "convex",
@@ -359,6 +377,6 @@ def solve_discretization(disc, tol: float = 1e-9, max_iter: int = 80, explain: b
     a = None if res.a is None else res.a * ca.sigma
     message = res.message
     if res.status == "infeasible" and explain:
-        message = disc.explain_fixed() or res.message
+        message = explain_fixed(disc) or res.message
     return make_result(disc, a, res.status, stats, "convex", message,
                        extra={"backend": "ipm", "ipm": res})
