@@ -48,7 +48,7 @@ def copp_solver(kind: str):
         grid = make_grid(timing.path.knots, N)
         # single-valued path data per grid point: the right-hand segment at knots
         seg = np.append(grid.segment, grid.segment[-1])
-        _, _, _, m, c, g = timing.path_data(grid.s, seg)
+        m, c, g = timing.path_data(grid.s, seg).dynamics
         lo, hi = prob.limits.torque
         robot = copp.Robot(prob.robot.n_dof, capacity=N + 1)
         robot.append_s(grid.s)
@@ -170,6 +170,7 @@ def main(argv=None):
     orders = [rng.permutation(prob.n_points) for _ in range(args.orders)]
     methods = {
         "toptour convex (hull, default)": toptour_solver("convex", "hull"),
+        "toptour clarabel (hull)": toptour_solver("clarabel", "hull"),
         "toptour convex (interpolation)": toptour_solver("convex", "interpolation"),
         "toppra (interpolation)": toptour_solver("toppra", "interpolation"),
     }

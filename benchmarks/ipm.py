@@ -4,8 +4,9 @@ Side by side in one process, interleaved per order (each order runs every method
 medians over all orders and passes:
 
 * ipm core: :func:`solve_ipm` on prebuilt arrays (the solver alone);
-* ipm solve: ``solve_discretization(disc)`` (scaling + arrays + solver + result);
-* ipm whole: path + coefficients + solve, ``solve_discretization(prob.timing(o).discretize(N))``;
+* ipm solve: ``solve_discretization(disc)`` of :mod:`toptour.topp.solvers.ipm` (scaling +
+  arrays + solver + result);
+* ipm whole: path + coefficients + solve, ``_ipm_solve(prob.timing(o).discretize(N))``;
 * Clarabel: ``solve_convex(disc)`` and ``prob.evaluate(o)`` (today's default), and its own
   solve time (``stats.solve_time``);
 * toppra: ``prob.evaluate(o, method="toppra")``;
@@ -34,16 +35,13 @@ import time
 import numpy as np
 
 import toptour
-from toptour.topp import _ipm_kernels as kern
-from toptour.topp.ipm import _result_api, canonical_arrays, solve_discretization, solve_ipm
-from toptour.topp.ipm import _scaled_rows as scaled_rows
-
-try:  # the redesigned package (main)
-    from toptour.topp.discretization import SCHEMES
-    from toptour.topp.solvers.clarabel_ import solve_clarabel as solve_convex
-except ImportError:  # this file's base
-    from toptour.timing import SCHEMES
-    from toptour.topp.convex import solve_convex
+from toptour.topp.discretization import SCHEMES
+from toptour.topp.result import SolverStats, make_result
+from toptour.topp.scaling import scaled_rows
+from toptour.topp.solvers import _ipm_kernels as kern
+from toptour.topp.solvers.clarabel_ import solve_clarabel as solve_convex
+from toptour.topp.solvers.ipm import canonical_arrays, solve_ipm
+from toptour.topp.solvers.ipm import solve_discretization as _ipm_solve
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 try:
@@ -60,8 +58,8 @@ def _methods(prob, N, discs, arrays, ra):
     """The timed callables (order, key) -> result, bound to one N."""
     methods = {
         "ipm core": lambda o, key: solve_ipm(*arrays[key].args()),
-        "ipm solve(disc)": lambda o, key: solve_discretization(discs[key]),
-        "ipm whole": lambda o, key: solve_discretization(prob.timing(o).discretize(N)),
+        "ipm solve(disc)": lambda o, key: _ipm_solve(discs[key]),
+        "ipm whole": lambda o, key: _ipm_solve(prob.timing(o).discretize(N)),
         "clarabel solve(disc)": lambda o, key: solve_convex(discs[key]),
         "clarabel whole": lambda o, key: prob.evaluate(o, n_grid=N),
         "toppra whole": lambda o, key: prob.evaluate(o, method="toppra", n_grid=N),
@@ -156,7 +154,6 @@ def profile(prob, N, n_orders, seed):
     """Where the whole ipm evaluation's time goes (ms per order, medians), and cProfile."""
     rng = np.random.default_rng(seed)
     orders = [rng.permutation(prob.n_points) for _ in range(n_orders)]
-    SolverStats, make_result, _ = _result_api()
 
     parts = {k: [] for k in ("prob.timing(order) (path)", "discretize(N, 'hull')",
                              "  of which rows_at (path data + dynamics)",
@@ -167,7 +164,7 @@ def profile(prob, N, n_orders, seed):
                              "  of which IPM iterations", "make_result",
                              "sum of the medians: path + discretize + canonical_arrays + "
                              "solve_ipm + make_result")}
-    solve_discretization(prob.timing(orders[0]).discretize(N))
+    _ipm_solve(prob.timing(orders[0]).discretize(N))
     for _ in range(5):
         for o in orders:
             t0 = time.perf_counter()
@@ -211,7 +208,7 @@ def profile(prob, N, n_orders, seed):
     pr = cProfile.Profile()
     pr.enable()
     for o in orders:
-        solve_discretization(prob.timing(o).discretize(N))
+        _ipm_solve(prob.timing(o).discretize(N))
     pr.disable()
     print(f"\ncProfile of {len(orders)} whole evaluations (top 18 by internal time):")
     pstats.Stats(pr, stream=sys.stdout).sort_stats("tottime").print_stats(18)
@@ -370,7 +367,7 @@ def validate(n_orders, seed):
                 for o in orders:
                     disc = prob.timing(o).discretize(N, scheme)
                     ref = solve_convex(disc)
-                    res = solve_discretization(disc)
+                    res = _ipm_solve(disc)
                     if ref.status == "inaccurate":
                         c["inacc"] += 1
                     elif ref.status != res.status:

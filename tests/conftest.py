@@ -23,6 +23,14 @@ torque = 140.0
 KNOT_FEASIBLE_ORDER = [4, 3, 7, 2, 9, 10, 8, 5, 0, 6, 1]
 
 
+def solved_directly(result) -> bool:
+    """The back end itself solved it to tolerance (no careful retry, no fallback)."""
+    extra = result.stats.extra
+    if result.stats.solver == "ipm":
+        return "fallback" not in extra
+    return extra.get("clarabel_status") == "Solved" and not extra.get("retried")
+
+
 class DoubleIntegrator(Robot):
     """Unit-mass double integrator: ``tau = qdd``; the tool is the joint vector itself."""
 

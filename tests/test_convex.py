@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import KNOT_FEASIBLE_ORDER, DoubleIntegrator
+from conftest import KNOT_FEASIBLE_ORDER, DoubleIntegrator, solved_directly
 
 import toptour
 from toptour import TraversalProblem
@@ -120,12 +120,14 @@ def test_sampled_torque_equals_result_torque(paper, orders):
 
 
 @pytest.mark.parametrize("factor", [1e-4, 1.0, 1e4])
-def test_scaling_of_sdot_squared(factor):
-    """sdot^2 from 1e-4 to 1e4: Clarabel reports optimal and T scales as 1/sqrt(factor)."""
+@pytest.mark.parametrize("method", ["convex", "clarabel"])
+def test_scaling_of_sdot_squared(factor, method):
+    """sdot^2 from 1e-4 to 1e4: the solver itself reports optimal (the default IPM and
+    Clarabel) and T scales as 1/sqrt(factor)."""
     base = line_problem(a_max=1.0, length=1.0, n_points=4)
     scaled = line_problem(a_max=factor, length=1.0, n_points=4)
-    r0, r1 = base.evaluate(range(4)), scaled.evaluate(range(4))
-    assert r1.status == "optimal" and r1.stats.extra["clarabel_status"] == "Solved"
+    r0, r1 = base.evaluate(range(4), method=method), scaled.evaluate(range(4), method=method)
+    assert r1.status == "optimal" and solved_directly(r1)
     assert r1.duration == pytest.approx(r0.duration / np.sqrt(factor), rel=1e-6)
     assert r1.a.max() == pytest.approx(r0.a.max() * factor, rel=1e-5)
 
@@ -206,9 +208,10 @@ def test_speed_limits_convex_vs_toppra(paper):
 def test_reused_solver_equals_fresh_solver(paper, orders):
     """Data updates of one Clarabel solver give bit-for-bit the fresh solver's answer, so a
     result does not depend on what the process solved before (serial == parallel)."""
-    first = [paper.evaluate(o, reuse=True).a for o in orders[:5]]
-    fresh = [paper.evaluate(o, reuse=False).a for o in orders[:5]]
-    again = [paper.evaluate(o, reuse=True).a for o in reversed(orders[:5])][::-1]
+    first = [paper.evaluate(o, method="clarabel", reuse=True).a for o in orders[:5]]
+    fresh = [paper.evaluate(o, method="clarabel", reuse=False).a for o in orders[:5]]
+    again = [paper.evaluate(o, method="clarabel", reuse=True).a
+             for o in reversed(orders[:5])][::-1]
     for x, y, z in zip(first, fresh, again, strict=True):
         np.testing.assert_array_equal(x, y)
         np.testing.assert_array_equal(x, z)

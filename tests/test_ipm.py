@@ -1,4 +1,4 @@
-"""The banded interior-point solver (toptour.topp.ipm) against Clarabel, KKT, proofs, edges."""
+"""The banded interior-point solver (topp.solvers.ipm) against Clarabel, KKT, proofs, edges."""
 
 from __future__ import annotations
 
@@ -8,18 +8,15 @@ import numpy as np
 import pytest
 
 import toptour
-from toptour.topp.ipm import canonical_arrays, solve_discretization, solve_ipm
-
-try:  # the redesigned package (main)
-    from toptour.topp.diagnose import explain_fixed
-    from toptour.topp.discretization import SCHEMES
-    from toptour.topp.solvers.clarabel_ import solve_clarabel as solve_convex
-except ImportError:  # this file's base
-    from toptour.timing import SCHEMES
-    from toptour.topp.convex import solve_convex
-
-    def explain_fixed(disc):
-        return disc.explain_fixed()
+from toptour.topp.diagnose import explain_fixed
+from toptour.topp.discretization import SCHEMES
+from toptour.topp.solvers.clarabel_ import solve_clarabel as solve_convex
+from toptour.topp.solvers.ipm import (
+    IpmOptions,
+    canonical_arrays,
+    solve_ipm,
+)
+from toptour.topp.solvers.ipm import solve_discretization as _ipm_solve
 
 # without numba the kernels run as plain Python: correct, but far too slow for this file
 pytest.importorskip("numba")
@@ -38,7 +35,7 @@ def _compare(disc):
     """(Clarabel status, ipm status, relative T difference or None)."""
     ref = solve_convex(disc)
     if disc.infeasible:  # proved by the data alone; both solvers return it without solving
-        return ref.status, solve_discretization(disc).status, None
+        return ref.status, _ipm_solve(disc, IpmOptions(fallback=False)).status, None
     ca = canonical_arrays(disc)
     res = solve_ipm(*ca.args())
     rel = None
@@ -310,8 +307,8 @@ def test_joint_that_barely_moves(paper):
         Q=np.column_stack([disc.Q, 1e-9 * disc.Q[:, 0]]),
         lo=np.column_stack([disc.lo, disc.lo[:, 0]]), hi=np.column_stack([disc.hi, disc.hi[:, 0]]),
         names=disc.names + ("tiny",), families=disc.families + ("torque",))
-    base = solve_discretization(disc)
-    res = solve_discretization(tiny)
+    base = _ipm_solve(disc, IpmOptions(fallback=False))
+    res = _ipm_solve(tiny, IpmOptions(fallback=False))
     ref = solve_convex(tiny)
     assert base.status == res.status == ref.status == "optimal"
     assert res.duration == pytest.approx(base.duration, rel=1e-9)
@@ -320,7 +317,7 @@ def test_joint_that_barely_moves(paper):
 
 def test_solve_discretization_matches_solve_convex(paper):
     disc = paper.timing([5, 4, 3, 2, 1, 0, 6, 7, 8, 9, 10]).discretize(200)
-    res = solve_discretization(disc)
+    res = _ipm_solve(disc, IpmOptions(fallback=False))
     ref = solve_convex(disc)
     assert res.status == "optimal" and res.stats.solver == "ipm"
     assert res.duration == pytest.approx(ref.duration, rel=1e-6)
@@ -362,7 +359,7 @@ def test_solve_discretization_infeasible_messages(paper_knots):
         if disc.infeasible:
             continue
         ref = solve_convex(disc)
-        res = solve_discretization(disc)
+        res = _ipm_solve(disc, IpmOptions(fallback=False))
         if ref.status != "infeasible":
             continue
         assert res.status == "infeasible" and res.duration == float("inf")
@@ -370,7 +367,7 @@ def test_solve_discretization_infeasible_messages(paper_knots):
             assert res.message == ref.message
         else:
             assert "Farkas" in res.message
-        quick = solve_discretization(disc, explain=False)
+        quick = _ipm_solve(disc, IpmOptions(explain=False, fallback=False))
         assert quick.status == "infeasible" and "Farkas" in quick.message
         return
     pytest.fail("no infeasible order found")

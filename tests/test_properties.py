@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import solved_directly
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -73,7 +74,7 @@ def test_tiny_motions(length):
     small = TraversalProblem(ROBOT, straight_line(length), torque_limit=140.0)
     ref = TraversalProblem(ROBOT, straight_line(1e-2), torque_limit=140.0)
     r = small.evaluate(range(4), n_grid=60)
-    assert r.status == "optimal" and r.stats.extra["clarabel_status"] == "Solved"
+    assert r.status == "optimal" and solved_directly(r)
     # for small motions gravity and Coriolis terms barely change along the path, so the
     # time scales as sqrt(length) (bang-bang on a straight line)
     expect = ref.evaluate(range(4), n_grid=60).duration * np.sqrt(length / 1e-2)
@@ -110,13 +111,26 @@ def test_near_singular_ik(r):
             np.testing.assert_allclose(ROBOT.forward_kinematics(q), p, atol=1e-6)
 
 
-def test_solver_stopped_early_is_never_optimal():
+@pytest.mark.parametrize("method, options, name", [
+    ("clarabel", {"max_iter": 3}, "Clarabel"),
+    ("ipm", {"max_iter": 3, "fallback": False}, "reduced accuracy|solver error")])
+def test_solver_stopped_early_is_never_optimal(method, options, name):
+    import re
+
     prob = TraversalProblem(ROBOT, straight_line(0.5), torque_limit=140.0)
-    r = prob.evaluate(range(4), n_grid=60, max_iter=3)
+    r = prob.evaluate(range(4), n_grid=60, method=method, **options)
     assert r.status in ("inaccurate", "solver_error")
-    assert "Clarabel" in r.message
+    assert re.search(name, r.message), r.message
     if r.status == "solver_error":
         assert r.duration == float("inf")
+
+
+def test_ipm_falls_back_to_clarabel_and_says_so():
+    prob = TraversalProblem(ROBOT, straight_line(0.5), torque_limit=140.0)
+    r = prob.evaluate(range(4), n_grid=60, method="ipm", max_iter=3)
+    ref = prob.evaluate(range(4), n_grid=60, method="clarabel")
+    assert r.status == "optimal" and "clarabel (ipm:" in r.stats.extra["fallback"]
+    assert r.duration == pytest.approx(ref.duration, rel=1e-9)
 
 
 # -- never a wrong answer called optimal: limits of very different scales ---------------------

@@ -461,7 +461,7 @@ def test_untrusted_inner_results_count_as_infeasible():
     treats every such order as +inf with its reason, and reports no order, not a poor one."""
     prob = small(5)
     res = toptour.search(prob, method="ga", n_grid=30, workers=1, pop_size=4, max_gen=2,
-                         inner_options={"max_iter": 2})
+                         inner="clarabel", inner_options={"max_iter": 2})
     assert res.status == "not_found" and res.result is None and res.order == []
     assert res.n_infeasible == res.n_distinct > 0
     assert all(("accuracy" in k or "solver error" in k or "not certified" in k)

@@ -186,6 +186,28 @@ class RowSet:
         return np.where(self.squared, np.sqrt(np.maximum(r, 0.0)), r)
 
 
+def rowset_arrays(family: str, order: int, names, A, B, lo, hi, offset=None,
+                  squared: bool = False) -> RowSet:
+    """A :class:`RowSet` of one constraint from (E, R) arrays (each broadcastable to the
+    shape of ``A``); columns whose bounds are infinite on both sides everywhere are dropped."""
+    A = np.asarray(A, dtype=float)
+    shape = A.shape
+    lo = np.broadcast_to(np.asarray(lo, dtype=float), shape)
+    hi = np.broadcast_to(np.asarray(hi, dtype=float), shape)
+    keep = ~(np.isinf(lo).all(axis=0) & np.isinf(hi).all(axis=0))
+    B = np.broadcast_to(np.asarray(B, dtype=float), shape)
+    off = np.zeros(shape) if offset is None else np.broadcast_to(
+        np.asarray(offset, dtype=float), shape)
+    if not keep.all():
+        A, B, lo, hi, off = (x[:, keep] for x in (A, B, lo, hi, off))
+        names = [nm for nm, k in zip(names, keep, strict=True) if k]
+    R = len(names)
+    return RowSet(A=A, B=np.ascontiguousarray(B), lo=np.ascontiguousarray(lo),
+                  hi=np.ascontiguousarray(hi), offset=np.ascontiguousarray(off),
+                  squared=np.full(R, squared), names=tuple(names), families=(family,) * R,
+                  orders=np.full(R, order))
+
+
 def rowset(family: str, order: int, E: int, names, A, B, lo, hi, offset=None,
            squared: bool = False) -> RowSet:
     """A :class:`RowSet` of one constraint at ``E`` points from per-row columns.
@@ -255,4 +277,4 @@ class Constraint(ABC):
 
 
 __all__ = ["Constraint", "FIRST_ORDER", "PATH_ONLY", "PathData", "RowSet", "SECOND_ORDER",
-           "THIRD_ORDER", "rowset"]
+           "THIRD_ORDER", "rowset", "rowset_arrays"]

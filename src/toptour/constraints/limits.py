@@ -23,7 +23,15 @@ import numpy as np
 
 from .._validate import as_float_array, as_positive_float
 from ..errors import ProblemError
-from .base import FIRST_ORDER, PATH_ONLY, SECOND_ORDER, Constraint, PathData, RowSet, rowset
+from .base import (
+    FIRST_ORDER,
+    PATH_ONLY,
+    SECOND_ORDER,
+    Constraint,
+    PathData,
+    RowSet,
+    rowset_arrays,
+)
 
 _BIG = 1e12  # stands for an infinite bound in toppra's solvers
 
@@ -103,12 +111,8 @@ class TorqueLimit(_JointBounds):
 
     def rows(self, data: PathData) -> RowSet:
         m, c, g = data.dynamics
-        n = self.n_dof
-        return rowset(self.family, self.order, data.n_points, self.names(),
-                      [c[:, j] for j in range(n)], [m[:, j] for j in range(n)],
-                      [self.lower[j] - g[:, j] for j in range(n)],
-                      [self.upper[j] - g[:, j] for j in range(n)],
-                      offset=[g[:, j] for j in range(n)])
+        return rowset_arrays(self.family, self.order, self.names(), c, m, self.lower - g,
+                             self.upper - g, offset=g)
 
     def toppra_constraint(self, robot, ta, kind):
         def inv_dyn(q, qd, qdd):
@@ -148,11 +152,9 @@ class VelocityLimit(_JointBounds):
 
     def rows(self, data: PathData) -> RowSet:
         dq = data.dq
-        n = self.n_dof
-        hi = [np.where(dq[:, j] >= 0, self.upper[j] ** 2, self.lower[j] ** 2) for j in range(n)]
-        return rowset(self.family, self.order, data.n_points, self.names(),
-                      [dq[:, j] ** 2 for j in range(n)], [0.0] * n, [-np.inf] * n, hi,
-                      squared=True)
+        hi = np.where(dq >= 0, self.upper**2, self.lower**2)
+        return rowset_arrays(self.family, self.order, self.names(), dq**2, 0.0, -np.inf, hi,
+                             squared=True)
 
     def toppra_constraint(self, robot, ta, kind):
         return ta.constraint.JointVelocityConstraint(
@@ -165,11 +167,8 @@ class AccelerationLimit(_JointBounds):
     family, order, unit = "acceleration", SECOND_ORDER, "rad/s^2"
 
     def rows(self, data: PathData) -> RowSet:
-        dq, ddq = data.dq, data.ddq
-        n = self.n_dof
-        return rowset(self.family, self.order, data.n_points, self.names(),
-                      [ddq[:, j] for j in range(n)], [dq[:, j] for j in range(n)],
-                      list(self.lower), list(self.upper))
+        return rowset_arrays(self.family, self.order, self.names(), data.ddq, data.dq,
+                             self.lower, self.upper)
 
     def toppra_constraint(self, robot, ta, kind):
         return ta.constraint.JointAccelerationConstraint(
@@ -189,9 +188,9 @@ class ToolSpeedLimit(Constraint):
         return bool(np.isfinite(self.v_max))
 
     def rows(self, data: PathData) -> RowSet:
-        f2 = np.sum(data.tool_dq**2, axis=1)
-        return rowset(self.family, self.order, data.n_points, [self.family], [f2], [0.0],
-                      [-np.inf], [self.v_max**2], squared=True)
+        f2 = np.sum(data.tool_dq**2, axis=1)[:, None]
+        return rowset_arrays(self.family, self.order, [self.family], f2, 0.0, -np.inf,
+                             self.v_max**2, squared=True)
 
     def describe(self) -> dict:
         return {"family": self.family, "v_max": float(self.v_max)}

@@ -13,6 +13,7 @@ Both are stored as one cubic polynomial per segment in the local variable ``t = 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -100,11 +101,16 @@ class PiecewiseCubicPath:
             raise ProblemError(f"s: path parameter must lie in [0, 1], got {s.min()}..{s.max()}")
         seg = self.segment_index(s, side) if segment is None else np.asarray(segment)
         t = (s - self.knots[seg])[:, None]
-        c = self.coeffs[seg]  # (K, 4, n)
-        q = c[:, 0] + t * (c[:, 1] + t * (c[:, 2] + t * c[:, 3]))
-        dq = c[:, 1] + t * (2 * c[:, 2] + 3 * t * c[:, 3])
-        ddq = 2 * c[:, 2] + 6 * t * c[:, 3]
+        c0, c1, c2, c3 = (c[seg] for c in self._columns)  # each (K, n), contiguous
+        q = c0 + t * (c1 + t * (c2 + t * c3))
+        dq = c1 + t * (2 * c2 + 3 * t * c3)
+        ddq = 2 * c2 + 6 * t * c3
         return q, dq, ddq
+
+    @cached_property
+    def _columns(self) -> tuple[np.ndarray, ...]:
+        """The coefficients of each power, (n_seg, n) each, contiguous (faster gathers)."""
+        return tuple(np.ascontiguousarray(self.coeffs[:, j]) for j in range(4))
 
     def __call__(self, s, order: int = 0, side: str = "right") -> np.ndarray:
         """``q(s)`` (order 0), ``q'(s)`` (1) or ``q''(s)`` (2), shape ``(K, n)``."""

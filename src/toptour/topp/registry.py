@@ -59,6 +59,9 @@ class InnerSolver:
     solve_timing : callable or None
         ``(TimingProblem, n_grid, scheme, options) -> Parameterization`` for solvers that build
         their own discretization (toppra, RBF).
+    warm_up : callable or None
+        Run once in a process before it starts workers (compiled code: compile or load it
+        there, not in every worker at once).
     description : str
     """
 
@@ -72,6 +75,7 @@ class InnerSolver:
     knot_speeds: bool = True
     solve_discretization: Callable | None = None
     solve_timing: Callable | None = None
+    warm_up: Callable | None = None
     description: str = ""
 
     def make_options(self, options: dict):

@@ -51,6 +51,8 @@ def evaluate_orders(problem, orders: Iterable, inner: InnerSettings,
         workers = 1
     state = (problem, inner, shape, dict(shape_options or {}))
     with Executor(state, workers, scheduler=scheduler) as ex:
+        if ex.parallel and inner.entry.warm_up is not None:
+            inner.entry.warm_up()  # compile (or load) once here, not in every worker
         yield from ex.stream(evaluate_one, ([int(i) for i in o] for o in orders))
 
 

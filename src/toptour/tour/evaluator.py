@@ -156,4 +156,6 @@ def make_evaluator(problem, inner: InnerSettings | None = None, *, n_grid: int =
     else:
         raise ProblemError(f"symmetry: expected 'auto' or False, got {symmetry!r}")
     executor = Executor(state, workers, scheduler=scheduler, mp_context=mp_context)
+    if executor.parallel and inner.entry.warm_up is not None:
+        inner.entry.warm_up()  # compiled code: compiled (or loaded) here, once, not per worker
     return Evaluator(problem, executor, sym, cache=cache), why

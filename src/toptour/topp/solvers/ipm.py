@@ -1,7 +1,8 @@
 """A banded primal-dual interior-point solver for the convex inner program.
 
-The program (the same as :mod:`toptour.topp.convex` solves through Clarabel), in the scaled
-units of :func:`toptour.topp.convex.scaled_rows`: grid values ``a_k >= 0`` (k = 0..N), and
+The program (the same as :mod:`toptour.topp.solvers.clarabel_` solves through Clarabel), in
+the scaled units of :func:`toptour.topp.scaling.scaled_rows`: grid values ``a_k >= 0``
+(k = 0..N), and
 
     minimize    T(a) = sum_k 2 ds_k / (sqrt(a_k) + sqrt(a_{k+1}))
     subject to  p_e a_{k_e} + q_e a_{k_e + 1} <= r_e      (rows e = 0..L-1)
@@ -37,10 +38,17 @@ Algorithm (:func:`solve_ipm`):
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..._validate import as_int, as_optional_limit
+from ...errors import ProblemError
+from ..diagnose import explain_fixed, explain_static
+from ..discretization import SCHEMES
+from ..registry import InnerSolver, alias, get, register
+from ..result import SolverStats, Status, make_result
+from ..scaling import scaled_rows
 from . import _ipm_kernels as _k
 
 #: True when the kernels are compiled (numba installed); without numba they run as plain
@@ -130,7 +138,7 @@ class IpmResult:
 class CanonicalArrays:
     """The inner program of a :class:`~toptour.timing.Discretization` as plain arrays.
 
-    ``ds`` (N,), rows ``k, p, q, r`` (L,) as :func:`~toptour.topp.convex.scaled_rows` gives
+    ``ds`` (N,), rows ``k, p, q, r`` (L,) as :func:`~toptour.topp.scaling.scaled_rows` gives
     them (``a`` in units of ``sigma``), ``fixed_index`` (F,) and ``fixed_value`` (F,) in
     units of ``sigma`` as well. Physical time is ``T / sqrt(sigma)``, physical ``a`` is
     ``a * sigma``.
@@ -150,30 +158,9 @@ class CanonicalArrays:
         return (self.ds, self.k, self.p, self.q, self.r, self.fixed_index, self.fixed_value)
 
 
-def _scaled_rows(disc):
-    try:  # the redesigned package: toptour.topp.scaling
-        from .scaling import scaled_rows
-    except ImportError:  # this module's base: toptour.topp.convex
-        from .convex import scaled_rows
-    return scaled_rows(disc)
-
-
-def _result_api():
-    """(SolverStats, make_result, explain_fixed) of whichever package layout is installed."""
-    try:
-        from .diagnose import explain_fixed
-        from .result import SolverStats, make_result
-    except ImportError:
-        from ..result import SolverStats, make_result
-
-        def explain_fixed(disc):
-            return disc.explain_fixed()
-    return SolverStats, make_result, explain_fixed
-
-
 def canonical_arrays(disc) -> CanonicalArrays:
     """The one place that turns a Discretization into :func:`solve_ipm`'s arrays."""
-    sr = _scaled_rows(disc)
+    sr = scaled_rows(disc)
     return CanonicalArrays(ds=disc.grid.ds, k=sr.k, p=sr.p, q=sr.q, r=sr.rhs,
                            fixed_index=np.asarray(disc.fixed_index),
                            fixed_value=np.asarray(disc.fixed_value, dtype=float) / sr.sigma,
@@ -354,29 +341,85 @@ def _check_farkas(y, k, p2, q2, r2, free, k_fail) -> Farkas | None:
     return Farkas(y=y, bound=bound, interval=int(k_fail))
 
 
-def solve_discretization(disc, tol: float = 1e-9, max_iter: int = 80, explain: bool = True):
-    """Solve a :class:`~toptour.timing.Discretization`; a Parameterization like
-    :func:`toptour.topp.convex.solve_convex` returns (``stats.solver == "ipm"``), with the
-    :class:`IpmResult` in ``extra["ipm"]`` (multipliers in the units of ``scaled_rows``).
+@dataclass(frozen=True)
+class IpmOptions:
+    """Options of the interior-point back end.
 
-    ``explain``: name the prescribed speed behind an infeasibility as ``solve_convex`` does
-    (``explain_fixed``, ~0.5 ms at N = 200, more than the solve); False keeps the
-    solver's own message (the interval where the controllable set became empty)."""
-    SolverStats, make_result, explain_fixed = _result_api()
+    Attributes
+    ----------
+    tol : float
+        Relative KKT tolerance (primal, dual, gap) for "optimal" (default 1e-9).
+    max_iter : int
+        Interior-point iterations (default 80; 18-25 are typical).
+    explain : bool
+        Name the cause of an infeasibility (``explain_fixed``, ~0.5 ms at N = 200, more than
+        the solve); False keeps the solver's own message (where the controllable set became
+        empty).
+    fallback : bool
+        What the IPM cannot certify (anything but "optimal" or a proved "infeasible") is
+        solved again by Clarabel; ``stats.extra["fallback"]`` says so.
+    """
+
+    tol: float = 1e-9
+    max_iter: int = 80
+    explain: bool = True
+    fallback: bool = True
+
+    def __post_init__(self):
+        as_optional_limit("tol", self.tol)
+        as_int("max_iter", self.max_iter, minimum=1)
+        for name in ("explain", "fallback"):
+            if not isinstance(getattr(self, name), bool):
+                raise ProblemError(f"{name}: expected True or False, got "
+                                   f"{getattr(self, name)!r}")
+
+
+def solve_discretization(disc, options: IpmOptions = IpmOptions()):
+    """Solve a :class:`~toptour.topp.discretization.Discretization` (uncertified); a
+    :class:`Parameterization` with ``stats.solver == "ipm"``, the :class:`IpmResult` in
+    ``extra["ipm"]`` and the row multipliers in ``extra["duals"]`` (of the scaled rows
+    ``extra["rows"]``, as the Clarabel back end gives them). What the IPM cannot certify goes
+    to Clarabel when ``options.fallback``."""
     t0 = time.perf_counter()
     if disc.infeasible:
-        return make_result(disc, None, "infeasible", SolverStats(solver="ipm"), "convex",
+        return make_result(disc, None, Status.INFEASIBLE, SolverStats(solver="ipm"), "convex",
                            disc.infeasible)
     ca = canonical_arrays(disc)
     t1 = time.perf_counter()
-    res = solve_ipm(*ca.args(), tol=tol, max_iter=max_iter)
+    res = solve_ipm(*ca.args(), tol=options.tol, max_iter=options.max_iter)
     t2 = time.perf_counter()
+    if res.status not in ("optimal", "infeasible") and options.fallback:
+        fall = get("clarabel").solve_discretization(disc, get("clarabel").make_options({}))
+        extra = dict(fall.stats.extra, fallback=f"clarabel (ipm: {res.status}: {res.message})")
+        return replace(fall, stats=replace(fall.stats, extra=extra))
     stats = SolverStats(solver="ipm", iterations=res.iterations, setup_time=t1 - t0,
                         solve_time=t2 - t1, total_time=t2 - t0,
-                        extra={"sigma": ca.sigma, "objective": res.objective / np.sqrt(ca.sigma)})
+                        extra={"sigma": ca.sigma,
+                               "objective": res.objective / np.sqrt(ca.sigma)})
     a = None if res.a is None else res.a * ca.sigma
-    message = res.message
-    if res.status == "infeasible" and explain:
-        message = explain_fixed(disc) or res.message
-    return make_result(disc, a, res.status, stats, "convex", message,
-                       extra={"backend": "ipm", "ipm": res})
+    message = "optimal" if res.status == "optimal" else res.message
+    if res.status == "infeasible":
+        message = (explain_fixed(disc) or explain_static(disc) or
+                   f"infeasible: {res.message}") if options.explain else \
+            f"infeasible: {res.message}"
+    return make_result(disc, a, Status(res.status), stats, "convex", message,
+                       extra={"backend": "ipm", "ipm": res, "duals": res.y})
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's on-disk cache) the kernels on a two-interval problem, so
+    that worker processes started afterwards load them instead of compiling in parallel."""
+    ds = np.array([0.5, 0.5])
+    solve_ipm(ds, np.array([0, 1]), np.array([1.0, 0.0]), np.array([0.0, 1.0]),
+              np.array([1.0, 1.0]), np.array([0, 2]), np.zeros(2))
+
+
+ENTRY = register(InnerSolver(
+    name="ipm", options=IpmOptions, schemes=SCHEMES, default_scheme="hull", exact=True,
+    duals=True, knot_speeds=True, solve_discretization=solve_discretization,
+    warm_up=warm_up if FAST else None,
+    description="a banded primal-dual interior-point method for this program (Mehrotra; one "
+                "tridiagonal solve per iteration; exact feasibility by controllable sets), "
+                "Clarabel where it cannot certify"))
+if FAST:  # the default exact solver once it is compiled code; plain Python is ~100x slower
+    alias("convex", "ipm")
