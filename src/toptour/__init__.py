@@ -16,10 +16,12 @@ from . import topp  # noqa: F401 - registers the inner solvers
 from .constraints import (
     AccelerationLimit,
     Constraint,
+    JerkLimit,
     Limits,
     PositionLimit,
     ToolSpeedLimit,
     TorqueLimit,
+    TorqueRateLimit,
     VelocityLimit,
 )
 from .errors import NoSolutionError, ProblemError, SolverError, ToptourError
@@ -59,10 +61,11 @@ __version__ = "0.2.0"
 
 __all__ = [
     "AccelerationLimit", "Certificate", "Constraint", "CubicSplinePath", "Discretization",
-    "Grid", "HermitePath", "InnerSettings", "Limits", "NoSolutionError", "Parameterization",
+    "Grid", "HermitePath", "InnerSettings", "JerkLimit", "Limits", "NoSolutionError",
+    "Parameterization",
     "PiecewiseCubicPath", "PlanarTwoLink", "PositionLimit", "ProblemError", "Robot", "SCHEMES",
     "SearchResult", "SolverError", "SolverStats", "Status", "TimingProblem", "ToolSpeedLimit",
-    "ToptourError", "TorqueLimit", "Trajectory", "TraversalProblem", "UrdfRobot",
+    "ToptourError", "TorqueLimit", "TorqueRateLimit", "Trajectory", "TraversalProblem", "UrdfRobot",
     "VelocityLimit", "__version__", "check_order", "inverse_kinematics", "make_grid",
     "make_path", "paper_example", "paper_task_points", "planar_configurations", "plot",
     "reversal_symmetry", "search", "select_configurations", "shifted_configurations",

@@ -19,9 +19,12 @@ from .limits import (
     VelocityLimit,
     parse_bounds,
 )
+from .third_order import JerkLimit, ThirdOrderRows, TorqueRateLimit
 
 __all__ = [
-    "AccelerationLimit", "Constraint", "FIRST_ORDER", "Limits", "PATH_ONLY", "PathData",
-    "PositionLimit", "RowSet", "SECOND_ORDER", "THIRD_ORDER", "TorqueLimit", "ToolSpeedLimit",
+    "AccelerationLimit", "Constraint", "FIRST_ORDER", "JerkLimit", "Limits", "PATH_ONLY",
+    "PathData",
+    "PositionLimit", "RowSet", "SECOND_ORDER", "THIRD_ORDER", "ThirdOrderRows", "TorqueLimit",
+    "TorqueRateLimit", "ToolSpeedLimit",
     "VelocityLimit", "parse_bounds", "rowset",
 ]

@@ -4,7 +4,7 @@
 an inner solver from the registry (:func:`solve`) -> a certified :class:`Parameterization`.
 """
 
-from . import solvers  # noqa: F401 - registers the back ends
+from . import sequential, solvers  # noqa: F401 - register the back ends, third-order method
 from .certify import Certificate
 from .discretization import DENSE_SCHEMES, SCHEMES, Discretization
 from .grid import Grid, make_grid

@@ -53,6 +53,9 @@ class InnerSolver:
         Returns the multiplier of every row (``result.extra["duals"]``).
     knot_speeds : bool
         Imposes prescribed interior knot speeds.
+    third_order : bool
+        Imposes third-order limits (jerk, torque rate); :func:`solve` refuses a problem with
+        such limits for a solver without it, rather than return a motion that ignores them.
     solve_discretization : callable or None
         ``(Discretization, options) -> Parameterization`` (uncertified), for solvers of the
         discretized program; the certificate can add rows and call it again.
@@ -70,6 +73,7 @@ class InnerSolver:
     optimal: bool = False
     duals: bool = False
     knot_speeds: bool = True
+    third_order: bool = False
     solve_discretization: Callable | None = None
     solve_timing: Callable | None = None
     description: str = ""
@@ -206,15 +210,27 @@ def solve(timing, method: str = "convex", n_grid: int = 200, scheme: str | None 
     if timing.knot_speed is not None and not entry.knot_speeds:
         raise ProblemError(f"knot_speed: method={entry.name!r} cannot impose interior knot "
                            f"speeds; use method='convex' (or knot_speed=None)")
+    check_third_order(entry, timing)
     if entry.solve_discretization is not None:
         return solve_discretization(timing.discretize(n_grid, scheme), entry, opts)
     return certified(entry.solve_timing(timing, n_grid, scheme, opts), entry)
+
+
+def check_third_order(entry: InnerSolver, timing) -> None:
+    """Refuse third-order limits (jerk, torque rate) for a solver that cannot impose them."""
+    fams = [c.family for c in timing.limits.of_order(3)]
+    if fams and not entry.third_order:
+        able = sorted(n for n, e in _SOLVERS.items() if e.third_order)
+        raise ProblemError(f"method: inner method {entry.name!r} cannot impose the third-order "
+                           f"limits {fams}; use method={able[0]!r}" if able else
+                           f"method: no inner method imposes the third-order limits {fams}")
 
 
 def solve_discretization(disc, entry: InnerSolver | str = "convex", options=None):
     """Solve a :class:`~toptour.topp.discretization.Discretization` and certify the result."""
     if isinstance(entry, str):
         entry = get(entry)
+    check_third_order(entry, disc.timing)
     if options is None or isinstance(options, dict):
         options = entry.make_options(options or {})
     res = entry.solve_discretization(disc, options)
@@ -287,5 +303,5 @@ def _rescaled(res, entry, options):
 
 
 __all__ = ["InnerSettings", "InnerSolver", "MAX_REFINEMENTS", "alias", "certified",
-           "check_scheme", "default_scheme", "exact_solver", "get", "names", "register",
-           "resolve", "solve", "solve_discretization"]
+           "check_scheme", "check_third_order", "default_scheme", "exact_solver", "get",
+           "names", "register", "resolve", "solve", "solve_discretization"]

@@ -73,6 +73,12 @@ class Trajectory:
         Joint torques from the robot's inverse dynamics (N·m).
     tool_speed : array (K,)
         Tool linear speed (m/s).
+    qddd : array (K, n) or None
+        Joint jerks (rad/s^3), for profiles with continuous acceleration
+        (:class:`~toptour.topp.smooth.SmoothParameterization`); None where the acceleration
+        jumps (piecewise-constant ``sddot``).
+    tau_rate : array (K, n) or None
+        Joint torque rates d tau / dt (N·m/s), likewise.
     """
 
     t: np.ndarray
@@ -82,6 +88,8 @@ class Trajectory:
     qdd: np.ndarray
     tau: np.ndarray
     tool_speed: np.ndarray
+    qddd: np.ndarray | None = None
+    tau_rate: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -231,12 +239,16 @@ class Parameterization:
         """
         self._require()
         _, _, s, seg, a, b = dense_samples(self.discretization.grid, self.a, self.b, n_dense)
-        rows = self.timing.rows_at(s, seg)
+        data = self.timing.path_data(s, seg)
+        rows = self.timing.limits.rows(data)
         r = rows.ratios(a, b)
         out = {}
         for fam in dict.fromkeys(rows.families):
             cols = [j for j, f in enumerate(rows.families) if f == fam]
             out[fam] = float(r[:, cols].max())
+        pos = position_use(self.timing, data.q)
+        if pos is not None:
+            out["position"] = float(pos.max())
         out["worst"] = max(out.values()) if out else 0.0
         return out
 
@@ -260,6 +272,26 @@ class Parameterization:
             "worst_limit_use": (None if self.certificate is None
                                 else self.certificate.worst_ratio),
         }
+
+
+def position_use(timing, q) -> np.ndarray | None:
+    """Use of the joint position limits at path points ``q`` (K, n): per point, the largest
+    over the joints of ``|q - middle| / half range`` (1 at a limit, 0 in the middle; one-sided
+    limits: ``q / bound`` on the bounded side). None when the problem has no position limit.
+    """
+    c = timing.limits.get("position")
+    if c is None:
+        return None
+    lo, hi = c.lower, c.upper
+    both = np.isfinite(lo) & np.isfinite(hi)
+    mid = np.where(both, 0.5 * (lo + hi), 0.0)
+    half = np.where(both, 0.5 * (hi - lo), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        two = np.abs(q - mid) / half
+        up = np.where(np.isfinite(hi) & (hi > 0), np.maximum(q, 0.0) / hi, 0.0)
+        dn = np.where(np.isfinite(lo) & (lo < 0), np.minimum(q, 0.0) / lo, 0.0)
+    use = np.where(both, two, np.maximum(up, dn))
+    return np.nan_to_num(use, nan=0.0).max(axis=1)
 
 
 def interval_times(s, a) -> np.ndarray:

@@ -7,7 +7,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .._validate import as_choice, as_float_array
-from ..constraints.limits import Limits
+from ..constraints.limits import Limits, parse_bounds
+from ..constraints.third_order import JerkLimit, TorqueRateLimit
 from ..errors import ProblemError
 from ..model.path import PATH_KINDS, make_path
 from ..model.robot import Robot
@@ -69,6 +70,11 @@ class TraversalProblem:
         The Cartesian task points, if the joint points came from IK (for reports and plots).
     constraints : sequence of Constraint, optional
         Further limits as :class:`toptour.constraints.Constraint` objects.
+    jerk_limit, torque_rate_limit :
+        Third-order limits: scalar, ``(n,)`` (symmetric) or ``(2, n)`` (lower; upper, with
+        ``lower < 0 < upper``) in rad/s^3 and N·m/s; None: not limited. They need a path with
+        continuous ``q''`` (``path="cubic"``) and the inner method ``"sequential"``, which
+        ``evaluate`` picks by default when they are given.
     configurations : sequence of n_c arrays (k_i, n), optional
         Alternative joint configurations (rad) of each point (e.g. both elbow branches, or
         joint angles shifted by 2 pi); ``points[i]`` must be one of the rows of
@@ -92,6 +98,8 @@ class TraversalProblem:
     task_points: np.ndarray | None = None
     configurations: tuple | None = field(default=None, repr=False)
     constraints: tuple = field(default=(), repr=False)
+    jerk_limit: object = None
+    torque_rate_limit: object = None
     limits: Limits = field(init=False, repr=False)
 
     def __post_init__(self):
@@ -132,11 +140,23 @@ class TraversalProblem:
             lo, hi = self.robot.position_lower, self.robot.position_upper
             position = (np.full(n, -np.inf) if lo is None else lo,
                         np.full(n, np.inf) if hi is None else hi)
+        third = []
+        for name, value, kind in (("jerk_limit", self.jerk_limit, JerkLimit),
+                                  ("torque_rate_limit", self.torque_rate_limit,
+                                   TorqueRateLimit)):
+            bounds = parse_bounds(name, value, self.robot.n_dof)
+            if bounds is not None:
+                third.append(kind(*bounds))
+        if any(c.active for c in third) and self.path == "hermite":
+            raise ProblemError(
+                "path: jerk_limit / torque_rate_limit need a path with continuous q'' "
+                "(path='cubic'); the Hermite path's q'' jumps at every task point, where the "
+                "joint accelerations would jump unless the arm stopped")
         limits = Limits.create(self.robot.n_dof, torque=torque,
                                velocity=velocity,
                                acceleration=self.acceleration_limit,
                                tool_speed=self.tool_speed_limit, position=position,
-                               extra=tuple(self.constraints))
+                               extra=tuple(self.constraints) + tuple(third))
         if not limits.timing_constraints:
             raise ProblemError(
                 "limits: no finite torque, velocity, acceleration or tool speed limit; the "
@@ -238,7 +258,13 @@ class TraversalProblem:
                              limits=self.limits, boundary_speed=self.boundary_speed,
                              knot_speed=self.knot_speed)
 
-    def evaluate(self, order, method: str = "convex", n_grid: int = 200,
+    @property
+    def default_method(self) -> str:
+        """The inner method ``evaluate`` uses by default: ``"convex"``, or ``"sequential"``
+        when the problem has third-order limits (jerk, torque rate)."""
+        return "sequential" if self.limits.of_order(3) else "convex"
+
+    def evaluate(self, order, method: str | None = None, n_grid: int = 200,
                  scheme: str | None = None, *, configs=None, **options):
         """Minimum traversal time along the path through the points in ``order``.
 
@@ -246,9 +272,9 @@ class TraversalProblem:
         ----------
         order : sequence of int
             A permutation of ``0 .. n_c - 1``.
-        method : str
-            An inner method (:func:`toptour.topp.names`): ``"convex"`` (default), ``"toppra"``,
-            ``"rbf"``, ...
+        method : str, optional
+            An inner method (:func:`toptour.topp.names`): ``"convex"``, ``"toppra"``,
+            ``"rbf"``, ``"sequential"``, ...; default :attr:`default_method`.
         n_grid : int
             Grid intervals N.
         scheme : str, optional
@@ -265,6 +291,8 @@ class TraversalProblem:
             ``order`` and ``configs`` record what was evaluated.
         """
         order = check_order(order, self.n_points)
+        if method is None:
+            method = self.default_method
         result = solve(self.timing(order, configs), method=method, n_grid=n_grid,
                        scheme=scheme, **options)
         return replace(result, order=[int(i) for i in order],
