@@ -3,7 +3,8 @@
 Example (``examples/paper.toml`` is section 4 of the paper)::
 
     [robot]
-    type = "planar_two_link"      # or "urdf" (file = "...", tool_frame = "...")
+    type = "planar_two_link"      # or "urdf" (file = "...", tool_frame = "...",
+                                  #   locked_joints = {name = value})
     model = "textbook"            # planar only: "textbook" | "paper"
 
     [points]
@@ -13,6 +14,8 @@ Example (``examples/paper.toml`` is section 4 of the paper)::
 
     [limits]
     torque = 140.0                # N·m: scalar, [per joint], or [[lower...], [upper...]]
+    # velocity, acceleration, jerk (rad/s, rad/s^2, rad/s^3), torque_rate (N·m/s) alike;
+    # tool_speed (m/s) a scalar. jerk / torque_rate need [inner] path = "cubic".
 
     [speeds]
     boundary = [0.0, 0.0]         # m/s at the first and last point
@@ -38,11 +41,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ProblemError
+from ..errors import ProblemError, ToptourError
 from ..examples import paper_task_points
 from ..model.ik import planar_configurations, select_configurations, task_configurations
 from ..model.planar import PlanarTwoLink
-from ..model.urdf import UrdfRobot
+from ..model.urdf import UrdfRobot, example_robot_urdf
 from ..topp.registry import InnerSettings
 from ..tour.problem import TraversalProblem
 from .store import problem_fingerprint
@@ -54,13 +57,16 @@ _ARRAY = (int, float, list)
 SCHEMA: dict[str, dict[str, tuple[tuple, bool]]] = {
     "robot": {"type": ((str,), True), "model": ((str,), False), "l1": (_NUM, False),
               "l2": (_NUM, False), "m1": (_NUM, False), "m2": (_NUM, False),
-              "g": (_NUM, False), "file": ((str,), False), "tool_frame": ((str,), False)},
+              "g": (_NUM, False), "file": ((str,), False), "tool_frame": ((str,), False),
+              "locked_joints": ((dict,), False)},
     "points": {"space": ((str,), True), "preset": ((str,), False),
                "coordinates": ((list,), False), "joints": ((list,), False),
                "elbow": ((int, str), False), "orientation": ((list,), False),
-               "reference": ((list,), False), "configurations": ((str,), False)},
+               "reference": ((list,), False), "configurations": ((str,), False),
+               "self_motion": ((int,), False), "self_motion_step": (_NUM, False)},
     "limits": {"torque": (_ARRAY, False), "velocity": (_ARRAY, False),
-               "acceleration": (_ARRAY, False), "tool_speed": (_NUM, False)},
+               "acceleration": (_ARRAY, False), "tool_speed": (_NUM, False),
+               "jerk": (_ARRAY, False), "torque_rate": (_ARRAY, False)},
     "speeds": {"boundary": ((list,), False), "knot": (_ARRAY, False)},
     "inner": {"method": ((str,), False), "n_grid": ((int,), False), "scheme": ((str,), False),
               "path": ((str,), False)},
@@ -139,7 +145,7 @@ def _check_tables(doc: dict, source: str) -> None:
 def _robot(spec: dict, source: str):
     kind = spec["type"]
     if kind == "planar_two_link":
-        extra = {"file", "tool_frame"} & spec.keys()
+        extra = {"file", "tool_frame", "locked_joints"} & spec.keys()
         if extra:
             _fail(source, f"[robot] {sorted(extra)[0]}", "only for type = 'urdf'")
         kw = {k: spec[k] for k in ("model", "l1", "l2", "m1", "m2", "g") if k in spec}
@@ -151,11 +157,20 @@ def _robot(spec: dict, source: str):
             from importlib import resources
 
             path = resources.files("toptour") / "data" / spec["file"][len("package:"):]
+        elif spec["file"].startswith("example-robot-data:"):  # the optional [robots] extra
+            try:
+                path = example_robot_urdf(spec["file"][len("example-robot-data:"):])
+            except ToptourError as exc:
+                _fail(source, "[robot] file", str(exc))
         else:
             path = Path(spec["file"])
             if not path.is_absolute() and source != "<string>":
                 path = Path(source).parent / path
-        return UrdfRobot.from_urdf(str(path), tool_frame=spec.get("tool_frame"))
+        try:
+            return UrdfRobot.from_urdf(str(path), tool_frame=spec.get("tool_frame"),
+                                       locked_joints=spec.get("locked_joints"))
+        except ProblemError as exc:
+            _fail(source, "[robot]", str(exc))
     _fail(source, "[robot] type", f"unknown robot type {kind!r}; use 'planar_two_link' or 'urdf'")
 
 
@@ -175,7 +190,8 @@ def _points(spec: dict, robot, source: str):
     if space == "joint":
         if "joints" not in spec:
             _fail(source, "[points] joints", "space = 'joint' needs joints = [[...], ...]")
-        extra = {"elbow", "orientation", "reference", "configurations"} & spec.keys()
+        extra = {"elbow", "orientation", "reference", "configurations", "self_motion",
+                 "self_motion_step"} & spec.keys()
         if extra:
             _fail(source, f"[points] {sorted(extra)[0]}", "only for space = 'cartesian'")
         return np.array(spec["joints"], dtype=float), None, None
@@ -196,7 +212,8 @@ def _points(spec: dict, robot, source: str):
               "or 'all'")
     try:
         if isinstance(robot, PlanarTwoLink):
-            extra = {"orientation", "reference", "configurations"} & spec.keys()
+            extra = {"orientation", "reference", "configurations", "self_motion",
+                     "self_motion_step"} & spec.keys()
             if extra:
                 _fail(source, f"[points] {sorted(extra)[0]}", "not used by the planar arm's "
                       "closed-form IK (use elbow = 1, -1 or 'both')")
@@ -210,8 +227,9 @@ def _points(spec: dict, robot, source: str):
                   "configurations for other robots")
         orient = None if "orientation" not in spec else np.array(spec["orientation"], float)
         ref = None if "reference" not in spec else np.array(spec["reference"], float)
+        ik = {k: spec[k] for k in ("self_motion", "self_motion_step") if k in spec}
         configs = task_configurations(robot, task, orient, reference=ref,
-                                      rng=np.random.default_rng(0))
+                                      rng=np.random.default_rng(0), **ik)
         joints = select_configurations(configs, ref)
         return joints, task, (configs if choose == "all" else None)
     except ProblemError as exc:
@@ -233,12 +251,14 @@ def parse_problem(doc: dict, source: str = "<string>", text: str = "") -> Proble
         problem = TraversalProblem(
             robot=robot, points=joints, torque_limit=lim.get("torque"),
             velocity_limit=lim.get("velocity"), acceleration_limit=lim.get("acceleration"),
-            tool_speed_limit=lim.get("tool_speed"), knot_speed=speeds.get("knot"),
+            tool_speed_limit=lim.get("tool_speed"), jerk_limit=lim.get("jerk"),
+            torque_rate_limit=lim.get("torque_rate"), knot_speed=speeds.get("knot"),
             boundary_speed=tuple(boundary), path=inner_doc.get("path", "hermite"),
             task_points=task, configurations=configs)
     except ProblemError as exc:
         _fail(source, "problem", str(exc))
-    inner = {"method": inner_doc.get("method", "convex"), "n_grid": inner_doc.get("n_grid", 200),
+    inner = {"method": inner_doc.get("method", problem.default_method),
+             "n_grid": inner_doc.get("n_grid", 200),
              "scheme": inner_doc.get("scheme")}
     search_doc = doc.get("search", {})
     search = {"method": search_doc.get("method", "ga"), "seed": search_doc.get("seed", 0),

@@ -13,9 +13,17 @@ rotation vector in rad, weighted by ``rotation_weight`` in m/rad), Jacobian
 :meth:`Robot.forward_kinematics` and :meth:`Robot.jacobian` (any robot); an orientation needs
 ``tool_pose`` and ``tool_jacobian`` (:class:`~toptour.robots.urdf.UrdfRobot`).
 
-A position-only target on a robot with more joints than the task has coordinates (a six-axis
-arm, 3 coordinates) has a continuum of solutions: the distinct solutions returned are then a
-sample of it, one per converged seed. Give the orientation to get the discrete branches.
+A target with fewer coordinates than the robot has joints (a 7-joint Panda and a full pose, a
+six-axis arm and a position only) has a continuum of solutions, the *self-motion*. By default
+(``redundancy="closest"``) each converged seed is then moved along its self-motion to the
+configuration closest to the reference posture (Euclidean distance in joint space; the
+reference is ``reference``, else the middle of the joint limits, 0 for unbounded joints): a
+null-space projected Gauss-Newton descent of ``|q - q_ref|^2`` that keeps the task solved.
+The answer is the local minimum of each IK branch found, so it no longer depends on the random
+seeds (which only need to find the branches). ``self_motion=k`` adds ``k`` configurations per
+branch sampled along the self-motion (steps of ``self_motion_step`` rad, alternately on either
+side), for a search to choose from; ``redundancy="sample"`` returns the raw solutions, one per
+converged seed, as before.
 
 Revolute joints (``robot.revolute``) are shifted by multiples of 2 pi to the representative
 inside the joint limits nearest the reference posture (or nearest 0: the (-pi, pi] value);
@@ -31,7 +39,7 @@ import itertools
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .._validate import as_float_array, as_positive_float
+from .._validate import as_choice, as_float_array, as_int, as_positive_float
 from ..errors import ProblemError
 from .robot import Robot
 
@@ -171,7 +179,8 @@ def inverse_kinematics(robot: Robot, position, orientation=None, *, seeds=None,
                        n_seeds: int = 32, rng: np.random.Generator | None = None,
                        reference=None, tol: float = 1e-10, rotation_weight: float = 0.5,
                        max_iter: int = 200, distinct: float = 1e-6,
-                       name: str = "position") -> np.ndarray:
+                       name: str = "position", redundancy: str = "closest",
+                       self_motion: int = 0, self_motion_step: float = 0.25) -> np.ndarray:
     """All distinct joint solutions within the joint limits that reach a task point.
 
     Parameters
@@ -201,13 +210,22 @@ def inverse_kinematics(robot: Robot, position, orientation=None, *, seeds=None,
         Solutions closer than this in every joint (rad / m) are one solution.
     name : str
         How the point is named in error messages.
+    redundancy : {"closest", "sample"}
+        For a redundant target (fewer task coordinates than joints): move each solution along
+        its self-motion to the configuration closest to the reference posture (default), or
+        keep the raw solutions (a random sample of the self-motion).
+    self_motion : int
+        Redundant targets with ``"closest"``: configurations added per branch, sampled along
+        the self-motion at ``self_motion_step`` rad (joint-space distance) intervals.
+    self_motion_step : float
 
     Returns
     -------
     array (k, n)
         The distinct solutions (k >= 1), revolute joints shifted by 2 pi towards the reference
         (see the module docstring), each within the joint limits; sorted by distance to
-        ``reference`` when given, else in seed order.
+        ``reference`` when given (or, for a redundant target, to the posture reference),
+        else in seed order.
 
     Raises
     ------
@@ -248,14 +266,126 @@ def inverse_kinematics(robot: Robot, position, orientation=None, *, seeds=None,
                       + ("" if R is None else f", orientation error {eo[best]:.3g} rad") + ")")
         raise ProblemError(f"{name} = {p.tolist()} is unreachable: {reason}")
     sols = Qw[good]
+    as_choice("redundancy", redundancy, ("closest", "sample"))
+    count = as_int("self_motion", self_motion, minimum=0)
+    step = as_positive_float("self_motion_step", self_motion_step)
+    posture = ref
+    if redundancy == "closest" and robot.n_dof > (d if R is None else 6):
+        posture = ref if ref is not None else posture_reference(robot)
+        sols = closest_on_self_motion(target, robot, sols, posture, tol)
+        if count:
+            sols = np.concatenate([sols, self_motion_samples(target, robot, sols, count, step,
+                                                             tol)])
     kept: list[np.ndarray] = []
     for q in sols:
         if all(np.max(np.abs(q - k)) >= distinct for k in kept):
             kept.append(q)
     out = np.array(kept)
-    if ref is not None:
-        out = out[np.argsort(np.linalg.norm(out - ref, axis=1), kind="stable")]
+    if posture is not None:
+        out = out[np.argsort(np.linalg.norm(out - posture, axis=1), kind="stable")]
     return out
+
+
+def posture_reference(robot: Robot) -> np.ndarray:
+    """The middle of each joint's limits (rad / m); 0 where a side is unbounded."""
+    lo, hi, _ = _limits(robot)
+    both = np.isfinite(lo) & np.isfinite(hi)
+    return np.where(both, 0.5 * (np.where(both, lo, 0) + np.where(both, hi, 0)), 0.0)
+
+
+def _inside(robot: Robot, Q) -> np.ndarray:
+    lo, hi, _ = _limits(robot)
+    return ((Q >= lo - 1e-12) & (Q <= hi + 1e-12)).all(axis=1)
+
+
+def _task_step(target: _Target, Q):
+    """Gauss-Newton correction ``-J^+ e`` and the null-space basis of J, per row."""
+    e, ep, eo = target.residual(Q)
+    J = target.jacobian(Q)
+    U, sv, Vt = np.linalg.svd(J)  # J (S, m, n): U (S, m, m), Vt (S, n, n)
+    r = J.shape[1]
+    inv = np.where(sv > 1e-9 * sv[:, :1], 1.0 / np.where(sv > 0, sv, 1.0), 0.0)
+    corr = -np.einsum("sji,sj,skj,sk->si", Vt[:, :r, :], inv, U, e)
+    return corr, Vt[:, r:, :], ep, eo
+
+
+def closest_on_self_motion(target: _Target, robot: Robot, Q, posture, tol: float,
+                           max_iter: int = 200) -> np.ndarray:
+    """Each row of ``Q`` (solutions of one target) moved along its self-motion to a local
+    minimum of ``|q - posture|^2`` that still reaches the target, within the joint limits.
+
+    Projected Gauss-Newton: ``dq = -J^+ e - N (q - posture)`` with ``N`` the projector on the
+    null space of the task Jacobian; steps are shortened (halved) to stay within the limits
+    and capped at 0.3 rad. A row that cannot be moved keeps its value.
+    """
+    Q = np.array(Q, dtype=float)
+    active = np.ones(Q.shape[0], dtype=bool)
+    for _ in range(int(max_iter)):
+        if not active.any():
+            break
+        idx = np.flatnonzero(active)
+        corr, null, ep, eo = _task_step(target, Q[idx])
+        g = Q[idx] - posture
+        ng = np.einsum("ski,skj,sj->si", null, null, g)
+        step = corr - ng
+        size = np.linalg.norm(step, axis=1)
+        step *= np.minimum(1.0, 0.3 / np.maximum(size, 1e-300))[:, None]
+        done = (np.linalg.norm(ng, axis=1) < 1e-10) & (ep <= tol) & (eo <= tol)
+        scale = np.ones(idx.size)
+        for _ in range(12):  # shorten steps that leave the joint limits
+            ok = _inside(robot, Q[idx] + scale[:, None] * step)
+            if ok.all():
+                break
+            scale = np.where(ok, scale, 0.5 * scale)
+        ok = _inside(robot, Q[idx] + scale[:, None] * step)
+        Q[idx[ok]] += scale[ok, None] * step[ok]
+        active[idx[done | ~ok]] = False
+    # reach the target to tol again (the last steps may leave ~1e-12 behind)
+    for _ in range(20):
+        corr, _, ep, eo = _task_step(target, Q)
+        if np.all((ep <= tol) & (eo <= tol)):
+            break
+        Q = Q + corr
+    return Q[_converged(target, Q, tol) & _inside(robot, Q)]
+
+
+def _converged(target: _Target, Q, tol: float) -> np.ndarray:
+    _, ep, eo = target.residual(Q)
+    return (ep <= tol) & (eo <= tol)
+
+
+def self_motion_samples(target: _Target, robot: Robot, Q, count: int, step: float,
+                        tol: float) -> np.ndarray:
+    """``count`` configurations per row of ``Q`` along the self-motion through it: steps of
+    ``step`` rad along the first null-space direction (sign fixed by its largest component),
+    each projected back onto the target, alternately on the + and - side."""
+    out = []
+    for q0 in np.asarray(Q, dtype=float):
+        sides = {}
+        for sign in (1.0, -1.0):
+            q, d_prev, pts = q0.copy(), None, []
+            for _ in range((count + 1) // 2 if sign > 0 else count // 2):
+                _, null, _, _ = _task_step(target, q[None, :])
+                d = null[0, 0]
+                if d_prev is None:
+                    d = d * np.sign(d[np.argmax(np.abs(d))]) * sign
+                elif d @ d_prev < 0:
+                    d = -d
+                qn = q + step * d
+                for _ in range(20):
+                    corr, _, ep, eo = _task_step(target, qn[None, :])
+                    if ep[0] <= tol and eo[0] <= tol:
+                        break
+                    qn = qn + corr[0]
+                if not (_converged(target, qn[None], tol)[0] and _inside(robot, qn[None])[0]):
+                    break
+                pts.append(qn)
+                q, d_prev = qn, d
+            sides[sign] = pts
+        for i in range(max(len(sides[1.0]), len(sides[-1.0]))):
+            out += [p[i] for p in (sides[1.0], sides[-1.0]) if i < len(p)]
+    n = np.asarray(Q).shape[1]
+    return np.array(out).reshape(-1, n)
 
 
 def task_configurations(robot: Robot, positions, orientations=None, *, reference=None,

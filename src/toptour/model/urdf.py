@@ -12,7 +12,14 @@
   axes), so that no Python loop runs per grid point; tests check them against pinocchio's
   ``framesForwardKinematics`` and ``computeFrameJacobian``;
 * joint position, velocity and effort limits from the URDF as the defaults of a
-  :class:`~toptour.TraversalProblem` (overridable here or in the problem).
+  :class:`~toptour.TraversalProblem` (overridable here or in the problem);
+* locked joints (``locked_joints={"name": value}``): pinocchio's ``buildReducedModel`` makes
+  them fixed at their value (a gripper's fingers), so neither the IK nor the timing moves them;
+* no silent tool frame: without ``tool_frame`` the URDF must have exactly one leaf frame moved
+  by a joint (a link with no child), else the error lists the candidates.
+
+:func:`example_robot_urdf` finds the URDFs of the PyPI package ``example-robot-data`` (the
+optional extra ``[robots]``: Panda, UR5, Kinova Jaco2, ...).
 
 Joints: revolute, continuous and prismatic (1-DoF joints with a fixed axis, pinocchio's
 ``JointModelR*``, ``JointModelRUB*``, ``JointModelP*`` and their unaligned forms); fixed joints
@@ -99,6 +106,83 @@ def _quiet_parse(build, text):
     return model
 
 
+def _lock(pin, model, locked):
+    """The model with ``locked`` joints (name -> value) fixed, by ``buildReducedModel``."""
+    if not isinstance(locked, dict):
+        raise ProblemError(f"locked_joints: expected a mapping of joint name to value, got "
+                           f"{type(locked).__name__} {locked!r}")
+    names = list(model.names[1:])
+    q_ref = np.array(pin.neutral(model), dtype=float)
+    ids, values = [], {}
+    for name, value in locked.items():
+        if not isinstance(name, str) or name not in names:
+            raise ProblemError(f"locked_joints: the URDF has no joint {name!r}; its joints are "
+                               f"{names}")
+        v = as_float_array(f"locked_joints[{name!r}]", value)
+        if v.ndim != 0:
+            raise ProblemError(f"locked_joints[{name!r}]: expected one number (rad or m), got "
+                               f"{value!r}")
+        jid = int(model.getJointId(name))
+        joint = model.joints[jid]
+        iq = joint.idx_q
+        x = float(v)
+        if joint.nq == 2:  # continuous: (cos, sin)
+            q_ref[iq], q_ref[iq + 1] = np.cos(x), np.sin(x)
+        else:
+            lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
+            if lo < hi and not lo - 1e-12 <= x <= hi + 1e-12:
+                raise ProblemError(f"locked_joints[{name!r}] = {x} is outside the joint's "
+                                   f"limits [{lo}, {hi}]")
+            q_ref[iq] = x
+        ids.append(jid)
+        values[name] = x
+    if len(ids) == len(names):
+        raise ProblemError("locked_joints: locks every joint; the robot would not move")
+    return pin.buildReducedModel(model, sorted(ids), q_ref), values
+
+
+#: URDFs of the PyPI package example-robot-data, by short name (paths under its robots/)
+EXAMPLE_ROBOTS = {
+    "panda": "panda_description/urdf/panda.urdf",
+    "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "ur5_limited": "ur_description/urdf/ur5_joint_limited_robot.urdf",
+    "ur10": "ur_description/urdf/ur10_robot.urdf",
+    "kinova": "kinova_description/robots/kinova.urdf",
+}
+
+
+def example_robot_data_dir() -> Path:
+    """The ``robots`` folder of the installed PyPI package ``example-robot-data``.
+
+    The wheel ships no Python module, only data (under ``cmeel.prefix/share``); it is found
+    through the package's installed files.
+    """
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        raise SolverError("example-robot-data is not installed: pip install "
+                          "'toptour[robots]' (PyPI package 'example-robot-data')") from None
+    for rel in ("cmeel.prefix/share/example-robot-data/robots",
+                "share/example-robot-data/robots"):
+        path = Path(dist.locate_file(rel))
+        if path.is_dir():
+            return path
+    raise SolverError("example-robot-data is installed, but its robots folder was not found")
+
+
+def example_robot_urdf(name: str) -> Path:
+    """Path of a URDF shipped by ``example-robot-data``: a short name (``"panda"``, ``"ur5"``,
+    ``"kinova"``, see :data:`EXAMPLE_ROBOTS`) or a path under its ``robots`` folder."""
+    rel = EXAMPLE_ROBOTS.get(name, name)
+    path = example_robot_data_dir() / rel
+    if not path.is_file():
+        raise ProblemError(f"example-robot-data: no URDF {name!r} (looked for {str(path)!r}); "
+                           f"short names: {sorted(EXAMPLE_ROBOTS)}")
+    return path
+
+
 def _rodrigues(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Rotations by ``angle`` (K,) about the unit ``axis`` (3,): shape (K, 3, 3)."""
     ux = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]],
@@ -117,7 +201,13 @@ class UrdfRobot(Robot):
         The URDF XML text (use :meth:`Robot.from_urdf` to read a file).
     tool_frame : str, optional
         Name of the frame (a link, or a joint) whose origin is the tool point. Default: the
-        last link of the URDF.
+        URDF's leaf frame (a link with no child, moved by a joint) if it has exactly one;
+        with several (a gripper's fingers beside the flange), the error lists them.
+    locked_joints : dict of str -> float, optional
+        Joints held fixed at the given value (rad or m), removed from the model by pinocchio's
+        ``buildReducedModel``: the robot has ``n - len(locked_joints)`` joints, and its
+        inverse dynamics equal the full model's with the locked joints at their values (and
+        zero velocity and acceleration). A value outside the joint's limits is refused.
     gravity : array (3,), optional
         Gravity in the base frame (m/s^2). Default: pinocchio's ``(0, 0, -9.81)``.
     position_lower, position_upper, velocity_limit, effort_limit : array (n,), optional
@@ -143,16 +233,19 @@ class UrdfRobot(Robot):
         ``inf`` where there is no limit.
     """
 
-    def __init__(self, urdf: str, tool_frame: str | None = None, *, gravity=None,
-                 position_lower=None, position_upper=None, velocity_limit=None,
+    def __init__(self, urdf: str, tool_frame: str | None = None, *, locked_joints=None,
+                 gravity=None, position_lower=None, position_upper=None, velocity_limit=None,
                  effort_limit=None, n_threads: int = 1):
         pin = _pinocchio()
-        self._init_args = dict(urdf=urdf, tool_frame=tool_frame, gravity=gravity,
-                               position_lower=position_lower, position_upper=position_upper,
-                               velocity_limit=velocity_limit, effort_limit=effort_limit,
-                               n_threads=n_threads)
+        self._init_args = dict(urdf=urdf, tool_frame=tool_frame, locked_joints=locked_joints,
+                               gravity=gravity, position_lower=position_lower,
+                               position_upper=position_upper, velocity_limit=velocity_limit,
+                               effort_limit=effort_limit, n_threads=n_threads)
         self.urdf = urdf
         model = _quiet_parse(pin.buildModelFromXML, urdf)
+        self.locked_joints = {}
+        if locked_joints:
+            model, self.locked_joints = _lock(pin, model, locked_joints)
         if gravity is not None:
             gv = as_float_array("gravity", gravity, shape=(3,))
             model.gravity = pin.Motion(gv, np.zeros(3))
@@ -217,11 +310,24 @@ class UrdfRobot(Robot):
         self._placement_p = np.array([np.asarray(model.jointPlacements[j].translation)
                                       for j in range(model.njoints)])
 
+    def leaf_frames(self) -> list[str]:
+        """Frames with no child frame that some joint moves: the candidates for the tool."""
+        model = self.model
+        parents = {int(f.parentFrame) for f in model.frames}
+        return [f.name for i, f in enumerate(model.frames)
+                if i > 0 and i not in parents and int(f.parentJoint) > 0]
+
     def _set_tool_frame(self, pin, tool_frame):
         model = self.model
         if tool_frame is None:
-            bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-            tool_frame = bodies[-1]
+            leaves = self.leaf_frames()
+            if len(leaves) != 1:
+                raise ProblemError(
+                    f"tool_frame: not given, and the URDF has {len(leaves)} leaf frames moved "
+                    f"by its joints, {leaves}; name the one at the tool point (tool_frame=...)"
+                    if leaves else "tool_frame: not given, and the URDF has no frame moved by "
+                    "its joints")
+            tool_frame = leaves[0]
         if not isinstance(tool_frame, str) or not model.existFrame(tool_frame):
             links = sorted({f.name for f in model.frames if f.type == pin.FrameType.BODY})
             raise ProblemError(
@@ -294,10 +400,14 @@ class UrdfRobot(Robot):
         args = dict(self._init_args)
         urdf = args.pop("urdf")
         args.pop("n_threads", None)
+        args.pop("locked_joints", None)
         plain = {k: (None if v is None else np.asarray(v, float).tolist())
                  for k, v in args.items() if k != "tool_frame"}
-        return {"type": "urdf", "urdf_sha256": hashlib.sha256(urdf.encode()).hexdigest(),
-                "tool_frame": self.tool_frame, **plain}
+        out = {"type": "urdf", "urdf_sha256": hashlib.sha256(urdf.encode()).hexdigest(),
+               "tool_frame": self.tool_frame, **plain}
+        if self.locked_joints:
+            out["locked_joints"] = {k: float(v) for k, v in sorted(self.locked_joints.items())}
+        return out
 
     def __repr__(self):
         return (f"UrdfRobot({self.model.name!r}, n_dof={self.n_dof}, "
