@@ -166,14 +166,30 @@ def cmd_evaluate(args) -> int:
     return EXIT_OK
 
 
-def write_trajectory(path, traj) -> None:
-    """A sampled trajectory as CSV: t, s, q*, qd*, qdd*, tau*, tool_speed (SI units)."""
+def trajectory_columns(traj, robot=None) -> list[str]:
+    """CSV column names: ``t, s``, then per joint ``q, qd, qdd, [qddd], tau, [tau_rate]`` and
+    ``tool_speed``; joints by the robot's names (``q_panda_joint1``) when it has them, else
+    numbered (``q1``)."""
     n = traj.q.shape[1]
-    head = (["t", "s"] + [f"q{j + 1}" for j in range(n)] + [f"qd{j + 1}" for j in range(n)]
-            + [f"qdd{j + 1}" for j in range(n)] + [f"tau{j + 1}" for j in range(n)]
-            + ["tool_speed"])
-    data = np.column_stack([traj.t, traj.s, traj.q, traj.qd, traj.qdd, traj.tau,
-                            traj.tool_speed])
+    named = robot is not None and getattr(robot, "joint_names", None) is not None
+    labels = [f"_{robot.joint_label(j)}" if named else str(j + 1) for j in range(n)]
+    groups = ["q", "qd", "qdd"] + (["qddd"] if traj.qddd is not None else []) + ["tau"] + (
+        ["tau_rate"] if traj.tau_rate is not None else [])
+    return ["t", "s"] + [f"{g}{lab}" for g in groups for lab in labels] + ["tool_speed"]
+
+
+def write_trajectory(path, traj, robot=None) -> None:
+    """A sampled trajectory as CSV (SI units): t, s, q*, qd*, qdd*, qddd* (jerk, when the
+    profile has continuous acceleration), tau*, tau_rate* (likewise), tool_speed; joint
+    columns named by ``robot``'s joint names when it has them."""
+    head = trajectory_columns(traj, robot)
+    cols = [traj.t, traj.s, traj.q, traj.qd, traj.qdd]
+    if traj.qddd is not None:
+        cols.append(traj.qddd)
+    cols.append(traj.tau)
+    if traj.tau_rate is not None:
+        cols.append(traj.tau_rate)
+    data = np.column_stack([*cols, traj.tool_speed])
     try:
         np.savetxt(path, data, delimiter=",", header=",".join(head), comments="", fmt="%.9g")
     except OSError as exc:
@@ -236,7 +252,8 @@ def cmd_solve(args) -> int:
         record["tool_path_length"] = pf.problem.timing(res.order, configs=res.configs) \
             .tool_path_length()
         traj = res.result.sample(args.dt)
-        write_trajectory(out / "trajectory.csv", traj)
+        write_trajectory(out / "trajectory.csv", traj, pf.problem.robot)
+        record["limit_ratios"] = res.result.limit_ratios()
         files.append(out / "trajectory.csv")
         record["trajectory"] = {"file": "trajectory.csv", "dt": args.dt,
                                 "samples": int(traj.t.size)}
@@ -266,6 +283,9 @@ def cmd_solve(args) -> int:
             print(f"best order {res.order}{conf}")
             print(f"T = {res.duration:.6f} s ({proven}), tool path "
                   f"{record['tool_path_length']:.4f} m")
+            uses = record["limit_ratios"]
+            print("limit use (worst on a dense resampling, 1 = at the limit): " + ", ".join(
+                f"{k} {v:.4f}" for k, v in uses.items() if k != "worst"))
         print(f"{res.n_evaluations} evaluations ({res.n_distinct} solved, "
               f"{res.n_cache_hits} from the cache, {record['from_store']} loaded from the "
               f"store), {res.wall_time:.1f} s, method {res.method}")

@@ -106,6 +106,12 @@ def _quiet_parse(build, text):
     return model
 
 
+def _leaves(model) -> list[str]:
+    """Names of the frames no other frame hangs from (leaves of the kinematic tree)."""
+    parents = {int(f.parentFrame) for i, f in enumerate(model.frames) if int(f.parentFrame) != i}
+    return [f.name for i, f in enumerate(model.frames) if i > 0 and i not in parents]
+
+
 def _lock(pin, model, locked):
     """The model with ``locked`` joints (name -> value) fixed, by ``buildReducedModel``."""
     if not isinstance(locked, dict):
@@ -244,8 +250,11 @@ class UrdfRobot(Robot):
         self.urdf = urdf
         model = _quiet_parse(pin.buildModelFromXML, urdf)
         self.locked_joints = {}
+        leaves = _leaves(model)  # before any reduction (it rewires the locked joints' frames)
         if locked_joints:
             model, self.locked_joints = _lock(pin, model, locked_joints)
+        self._leaves = [f for f in leaves if model.existFrame(f)
+                        and int(model.frames[model.getFrameId(f)].parentJoint) > 0]
         if gravity is not None:
             gv = as_float_array("gravity", gravity, shape=(3,))
             model.gravity = pin.Motion(gv, np.zeros(3))
@@ -312,10 +321,7 @@ class UrdfRobot(Robot):
 
     def leaf_frames(self) -> list[str]:
         """Frames with no child frame that some joint moves: the candidates for the tool."""
-        model = self.model
-        parents = {int(f.parentFrame) for f in model.frames}
-        return [f.name for i, f in enumerate(model.frames)
-                if i > 0 and i not in parents and int(f.parentJoint) > 0]
+        return list(self._leaves)
 
     def _set_tool_frame(self, pin, tool_frame):
         model = self.model
@@ -438,7 +444,7 @@ class UrdfRobot(Robot):
         if self._pool is not None and q.shape[0] > 1:
             tau = pin.rneaInParallel(self.n_threads, self._pool, qp,
                                      np.ascontiguousarray(qd.T), np.ascontiguousarray(qdd.T))
-            return np.asarray(tau).T
+            return np.asarray(tau).reshape(self.n_dof, -1).T  # (n, K); 1-D for n = 1
         model, data = self.model, self.data
         qpt = np.ascontiguousarray(qp.T)
         return np.array([pin.rnea(model, data, qpt[k], qd[k], qdd[k])
