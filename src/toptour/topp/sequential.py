@@ -31,11 +31,13 @@ Every reference is certified, so the result is ``"feasible"`` in either case; ``
 ``extra["converged"]`` and ``extra["history"]`` (T per step) say how it ended. It is a local
 method: a stationary point of the discretized program, not a proven optimum.
 
-Anchors (option ``anchor``): ``"reference"`` takes ``v^ = V x_ref`` (exact at the reference;
-``a`` can then grow at most 3x per step where the row holds), ``"active"`` (default) the
+Anchors (option ``anchor``): ``"reference"`` (default) takes ``v^ = V x_ref`` (exact at the
+reference; ``a`` can then grow at most 3x per step where the row holds), ``"active"`` the
 ``v^ >= V x_ref`` at which the row would be active at the reference's ``W x_ref + w`` (as
-copp-py's TOPP3), capped at ``cap`` times ``V x_ref``: slack rows let ``a`` grow faster.
-Measured in ``validation/executable.py``.
+copp-py's TOPP3), capped at ``cap`` times ``V x_ref``: slack rows let ``a`` grow faster, but
+leave less room where the row is slack. Measured in ``validation/executable.py`` (Panda with
+Franka's limits, UR5 with a jerk limit, random orders): the same T within 2e-5, and
+``"reference"`` needs as few or fewer solves, so it is the default.
 
 Needs: a path with continuous ``q''`` (``path="cubic"``) when third-order limits are given,
 rest at both ends, no prescribed interior speeds.
@@ -56,7 +58,7 @@ from ..constraints.third_order import q2_jump, third_order_rows
 from ..errors import ProblemError
 from .certify import DENSE_TOL, GRID_TOL, N_DENSE, Certificate
 from .discretization import bare_discretization
-from .grid import make_grid
+from .grid import Grid, make_grid
 from .registry import InnerSolver, register
 from .result import SolverStats, Status
 from .scaling import typical_a
@@ -84,15 +86,22 @@ class SequentialOptions:
         The largest anchor, as a multiple of the reference's ``a`` (``"active"`` only).
     n_eval : int
         Evaluation points per interval to begin with (ends included; 3 = ends and midpoint).
+    end_refine : int
+        The first and last grid intervals are split ``end_refine`` times geometrically
+        (halving towards the rest end), so the constant-jerk start and stop last
+        ``ds / 2^end_refine``: over a whole interval they would cost ``O(sqrt(ds))`` of T
+        where no jerk limit asks for them (measured on the Panda, N = 200: 4.1% over the
+        piecewise-constant optimum with 0 halvings). 0 keeps the grid as it is.
     tol : float, optional
         Clarabel's tolerances (default Clarabel's 1e-8).
     """
 
     max_iter: int = 40
     rtol: float = 1e-4
-    anchor: str = "active"
+    anchor: str = "reference"
     cap: float = 8.0
     n_eval: int = 3
+    end_refine: int = 6
     tol: float | None = None
 
     def __post_init__(self):
@@ -102,8 +111,26 @@ class SequentialOptions:
         if as_positive_float("cap", self.cap) < 1:
             raise ProblemError(f"cap: must be >= 1, got {self.cap}")
         as_int("n_eval", self.n_eval, minimum=2, maximum=33)
+        as_int("end_refine", self.end_refine, minimum=0, maximum=20)
         if self.tol is not None:
             as_positive_float("tol", self.tol)
+
+
+def refined_grid(grid, levels: int):
+    """``grid`` with its first and last intervals split at ``ds 2^-j`` (j = 1..levels) from
+    the path's ends."""
+    if levels == 0:
+        return grid
+    s, seg, ki = grid.s, grid.segment, grid.knot_index
+    frac = 2.0 ** -np.arange(levels, 0, -1)  # 2^-L .. 1/2
+    head = s[0] + (s[1] - s[0]) * frac
+    tail = (s[-1] - (s[-1] - s[-2]) * frac)[::-1]
+    new_s = np.concatenate([[s[0]], head, s[1:-1], tail, [s[-1]]])
+    new_seg = np.concatenate([np.full(levels, seg[0]), seg, np.full(levels, seg[-1])])
+    new_ki = ki + levels
+    new_ki[0] = 0
+    new_ki[-1] = new_s.size - 1
+    return Grid(s=new_s, segment=new_seg, knot_index=new_ki)
 
 
 def interval_kinds(N: int) -> np.ndarray:
@@ -486,7 +513,7 @@ def solve_sequential(timing, n_grid: int, scheme: str, options: SequentialOption
                 "path: third-order limits (jerk, torque rate) need a path with continuous q'' "
                 f"(path='cubic'); this path's q'' jumps at its knots (by {jump:.3g} of its "
                 "largest |q''|), so the joint accelerations would jump there")
-    grid = make_grid(timing.path.knots, n_grid)
+    grid = refined_grid(make_grid(timing.path.knots, n_grid), options.end_refine)
     disc = bare_discretization(timing, grid, scheme)
     if grid.n_intervals < 3:
         raise ProblemError(f"n_grid: method 'sequential' needs at least 3 intervals, got "
