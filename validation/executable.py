@@ -353,9 +353,9 @@ def report(res) -> str:
           "path toptour used before). The piecewise-constant profiles break the jerk limit by "
           "orders of magnitude (their acceleration jumps at every grid point) and the "
           "acceleration limit where it is not imposed.", "",
-          "T against the grid (the same order): continuity costs time at a finite N (the "
-          "continuous profile cannot switch its acceleration within one interval) and less "
-          "as N grows:", "", "| limits (method) | " + " | ".join(
+          "T against the grid, the same order (the sequential method refines the first and "
+          "last interval, where its constant-jerk start and stop lie, 6 times):", "",
+          "| limits (method) | " + " | ".join(
               f"N = {n}" for n in p["convergence"][0]["T"]) + " |",
           "|---|" + "---|" * len(p["convergence"][0]["T"])]
     for c in p["convergence"]:
@@ -421,17 +421,29 @@ def report(res) -> str:
         mode, use_ref = key.split("+")[0], key.endswith("+ref")
         name = {"sample": "raw solutions", "closest": "closest along the self-motion"}[mode]
         spread = "–" if v["spread"] is None else f"{100 * v['spread']:.3f}%"
-        stats = "; ".join(sorted(set(v["status"])))
+        cells = [fmt(t) + ("" if s == "optimal" else " (*)")
+                 for t, s in zip(v["T"], v["status"], strict=True)]
+        stats = "; ".join(sorted({s.split(":")[0] if s != "optimal" else s
+                                  for s in v["status"]}))
         L.append(f"| {name} | {'Franka ready' if use_ref else 'none'} | "
-                 f"{', '.join(fmt(t) for t in v['T'])} | {spread} | {stats} |")
-    L.append("")
+                 f"{', '.join(cells)} | {spread} | {stats} |")
+    L += ["", "(*) not certified (infeasible: the path between the raw configurations leaves the "
+          "joint position limits; or inaccurate: Clarabel stopped short); the spread is over "
+          "the finite T.", ""]
     return "\n".join(L)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--report-only", action="store_true",
+                    help="rewrite the report from executable_results.json")
     args = ap.parse_args(argv)
+    if args.report_only:
+        res = json.loads((OUT / "executable_results.json").read_text())
+        (OUT / "executable_report.md").write_text(report(res))
+        print(OUT / "executable_report.md")
+        return 0
     t0 = time.perf_counter()
     res = {"machine": f"{platform.machine()}, {platform.python_version()}"}
     res["panda"], pf, _ = section_panda(args.quick)
