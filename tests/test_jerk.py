@@ -165,3 +165,23 @@ def test_default_inner_path_unchanged(paper):
     assert res.method == "convex" and res.status == "optimal"
     assert res.duration == pytest.approx(
         paper.evaluate(range(11), method="clarabel", n_grid=100).duration, rel=1e-12)
+
+
+def test_sequential_refusals_and_infeasible_status():
+    rng = np.random.default_rng(6)
+    robot = toptour.PlanarTwoLink()
+    pts = np.cumsum(rng.uniform(-1.0, 1.0, size=(4, 2)), axis=0)
+    moving = toptour.TraversalProblem(robot, pts, torque_limit=140.0, path="cubic",
+                                      jerk_limit=300.0, boundary_speed=(0.5, 0.0))
+    with pytest.raises(toptour.ProblemError, match="boundary_speed"):
+        moving.evaluate(range(4), n_grid=30)
+    knots = toptour.TraversalProblem(robot, pts, torque_limit=140.0, path="cubic",
+                                     jerk_limit=300.0, knot_speed=0.5)
+    with pytest.raises(toptour.ProblemError, match="knot_speed"):
+        knots.evaluate(range(4), n_grid=30)
+    weak = toptour.TraversalProblem(robot, pts, torque_limit=1.0, path="cubic",
+                                    jerk_limit=300.0)  # gravity alone needs more
+    res = weak.evaluate(range(4), n_grid=30)
+    assert res.status == "infeasible" and res.duration == float("inf")
+    with pytest.raises(toptour.NoSolutionError):
+        res.sample(0.01)
