@@ -180,10 +180,10 @@ class _Program:
         self.n_var = n_var
         self.parts = {"zero": [], "nonneg": [], "soc": []}
 
-    def add(self, cone, rows_idx, cols, vals, rhs):
+    def add(self, cone, cols, vals, rhs):
         """Rows ``vals . x[cols] + s = rhs`` (each (M, w) / (M,)), ``s`` in the cone."""
         self.parts[cone].append((np.asarray(cols), np.asarray(vals, float),
-                                 np.asarray(rhs, float), rows_idx))
+                                 np.asarray(rhs, float)))
 
     def build(self):
         R, C, Vv, b = [], [], [], []
@@ -191,7 +191,7 @@ class _Program:
         r0 = 0
         for cone in ("zero", "nonneg", "soc"):
             count = 0
-            for cols, vals, rhs, _ in self.parts[cone]:
+            for cols, vals, rhs in self.parts[cone]:
                 M = rhs.size
                 cols = cols.reshape(M, -1)
                 vals = vals.reshape(M, -1)
@@ -231,7 +231,6 @@ class _Solver:
         u = np.linspace(0.0, 1.0, options.n_eval)
         self.k = np.repeat(np.arange(self.N), u.size)
         self.u = np.tile(u, self.N)
-        self.third = bool(timing.limits.of_order(3))
         self.sigma = None
         self.n_solves = 0
         self.iterations = 0
@@ -283,22 +282,22 @@ class _Solver:
         ds = self.grid.ds
         # fixed rest: a_0 = b_0 = a_N = b_N = 0
         fixed = np.array([0, N1, N, N1 + N])
-        prog.add("zero", None, fixed[:, None], np.ones((4, 1)), np.zeros(4))
+        prog.add("zero", fixed[:, None], np.ones((4, 1)), np.zeros(4))
         # links between node values
         kq = quad
-        prog.add("zero", None, np.column_stack([kq + 1, kq, N1 + kq, N1 + kq + 1]),
+        prog.add("zero", np.column_stack([kq + 1, kq, N1 + kq, N1 + kq + 1]),
                  np.column_stack([np.ones(kq.size), -np.ones(kq.size), -ds[kq], -ds[kq]]) * sig,
                  np.zeros(kq.size))
         for kk in np.flatnonzero(kind == START):  # b_{k+1} = (2/3) a_{k+1} / ds
-            prog.add("zero", None, np.array([[N1 + kk + 1, kk + 1]]),
+            prog.add("zero", np.array([[N1 + kk + 1, kk + 1]]),
                      np.array([[1.0, -2 / (3 * ds[kk])]]) * sig, np.zeros(1))
         for kk in np.flatnonzero(kind == END):  # b_k = -(2/3) a_k / ds
-            prog.add("zero", None, np.array([[N1 + kk, kk]]),
+            prog.add("zero", np.array([[N1 + kk, kk]]),
                      np.array([[1.0, 2 / (3 * ds[kk])]]) * sig, np.zeros(1))
         idx, Fa, Fb, GA, GB, GC, hD, V = self.fun
         E = idx.shape[0]
         # a >= 0 at every evaluation point
-        prog.add("nonneg", None, idx, -Fa * sig, np.zeros(E))
+        prog.add("nonneg", idx, -Fa * sig, np.zeros(E))
         # first- and second-order rows
         rows = self.rows
         if rows.n_rows:
@@ -309,7 +308,7 @@ class _Solver:
                 ok = np.isfinite(bound)
                 if ok.any():
                     vals, rhs = _normalize(sign * coef[ok], sign * bound[ok])
-                    prog.add("nonneg", None, cols[ok], vals, rhs)
+                    prog.add("nonneg", cols[ok], vals, rhs)
         # third-order rows, linearized at the reference
         r3 = self.rows3
         if ref is not None and r3.n_rows:
@@ -330,26 +329,26 @@ class _Solver:
                 lin = sign * W + (sign * bound * vh ** -1.5 / 2)[:, :, None] * V[:, None, :]
                 rhs = sign * (1.5 * bound * vh ** -0.5 - w0)
                 vals, rhs = _normalize(lin[ok] * sig, rhs[ok])
-                prog.add("nonneg", None, cols[ok], vals, rhs)
+                prog.add("nonneg", cols[ok], vals, rhs)
         # objective cones (scaled units): r^2 <= a (nodes, midpoints), d * (r + r') >= 1
         inode = np.arange(1, N)
         self._soc_sqrt(prog, inode[:, None], np.ones((n_r, 1)), o_r + inode - 1)
         if n_m:
             fm = functionals(self.grid, kind, quad, np.full(n_m, 0.5))
             self._soc_sqrt(prog, fm[0], fm[1], o_m + np.arange(n_m))
+        # halves of the quad intervals: d (r_k + r_m) >= 1 and d (r_m + r_{k+1}) >= 1, cost
+        # ds each; start and stop intervals: d r >= 1 (r at their moving end), cost 3 ds
+        i = np.arange(n_m)
+        rl, rr, rm = o_r + quad - 1, o_r + quad, o_m + i
+        ends = np.flatnonzero(kind != QUAD)
+        node = np.where(kind[ends] == START, ends + 1, ends)
+        r_a = np.concatenate([rl, rm, o_r + node - 1])
+        r_b = np.concatenate([rm, rr, o_r + node - 1])
+        w_b = np.concatenate([np.ones(2 * n_m), np.zeros(ends.size)])
+        dv = o_d + np.arange(r_a.size)
+        self._soc_inv(prog, np.column_stack([r_a, r_b, dv]), w_b)
         cost = np.zeros(prog.n_var)
-        dvar = o_d
-        for i, kk in enumerate(quad):
-            rl, rr, rm = o_r + kk - 1, o_r + kk, o_m + i
-            for left, right in ((rl, rm), (rm, rr)):
-                self._soc_inv(prog, [left, right], dvar)
-                cost[dvar] = ds[kk]
-                dvar += 1
-        for kk in np.flatnonzero(kind != QUAD):
-            node = kk + 1 if kind[kk] == START else kk
-            self._soc_inv(prog, [o_r + node - 1], dvar)
-            cost[dvar] = 3 * ds[kk]
-            dvar += 1
+        cost[dv] = np.concatenate([ds[quad], ds[quad], 3 * ds[ends]])
         A, b, cones = prog.build()
         st = clarabel.DefaultSettings()
         st.verbose = False
@@ -386,13 +385,14 @@ class _Solver:
                 (np.asarray(rvar)[:, None], np.full((M, 1), -2.0), np.zeros(M))]
         self._interleave(prog, rows)
 
-    def _soc_inv(self, prog, rvars, dvar):
-        """d * w >= 1 with w = sum(r): s = (w + d, w - d, 2)."""
-        cols = np.array([*rvars, dvar])
-        w = [-1.0] * len(rvars)
-        rows = [(cols[None, :], np.array([[*w, -1.0]]), np.zeros(1)),
-                (cols[None, :], np.array([[*w, 1.0]]), np.zeros(1)),
-                (cols[None, :], np.zeros((1, cols.size)), np.full(1, 2.0))]
+    def _soc_inv(self, prog, cols, w_b):
+        """``d (r_a + w_b r_b) >= 1`` per row of ``cols = (r_a, r_b, d)``:
+        s = (w + d, w - d, 2) with ``w = r_a + w_b r_b``."""
+        M = cols.shape[0]
+        one = np.ones(M)
+        rows = [(cols, np.column_stack([-one, -w_b, -one]), np.zeros(M)),
+                (cols, np.column_stack([-one, -w_b, one]), np.zeros(M)),
+                (cols, np.zeros((M, 3)), np.full(M, 2.0))]
         self._interleave(prog, rows)
 
     @staticmethod
@@ -407,7 +407,7 @@ class _Solver:
             cols[:, j, :c.shape[1]] = c
             vals[:, j, :v.shape[1]] = v
             rhs[:, j] = r
-        prog.add("soc", None, cols.reshape(3 * M, width), vals.reshape(3 * M, width),
+        prog.add("soc", cols.reshape(3 * M, width), vals.reshape(3 * M, width),
                  rhs.ravel())
 
     # -- checks -----------------------------------------------------------------------------
