@@ -237,6 +237,24 @@ def section_anchors(pf, quick: bool):
     return out
 
 
+# -- 3b. other choices of the method ---------------------------------------------------------
+def section_choices(pf, order):
+    """The sequential method's grid refinement at the ends and its evaluation points, on the
+    Panda's order under every Franka limit."""
+    rows = []
+    for name, opts in (("default (end_refine=6, n_eval=3)", {}),
+                       ("no refinement at the ends (end_refine=0)", {"end_refine": 0}),
+                       ("interval ends only (n_eval=2)", {"n_eval": 2})):
+        t = time.perf_counter()
+        res = pf.problem.evaluate(order, n_grid=N_GRID, **opts)
+        rows.append({"variant": name, "status": str(res.status), "T": res.duration,
+                     "wall": time.perf_counter() - t, "solves": res.stats.extra.get("solves"),
+                     "points": res.stats.extra.get("evaluation_points"),
+                     "worst": res.limit_ratios()["worst"]})
+        log(f"choices {name}: {res.duration:.5f}")
+    return rows
+
+
 # -- 4. Fig. 7 ------------------------------------------------------------------------------
 PAPER_BEST = [1, 2, 6, 7, 0, 3, 5, 8, 10, 9, 4]
 
@@ -398,6 +416,15 @@ def report(res) -> str:
                  f"{v['reference_wall']:.1f} | {v['active_converged']} / "
                  f"{v['reference_converged']} |")
     L += ["", res["anchor_verdict"], ""]
+    L += ["The other choices, on the Panda's order under every Franka limit (the constant-jerk "
+          "start and stop over a whole interval cost O(sqrt(ds)) of T; evaluation points at "
+          "the interval ends only leave more for the dense check to add):", "",
+          "| variant | status | T (s) | solves | evaluation points | worst dense use | s |",
+          "|---|---|---|---|---|---|---|"]
+    for r in res["choices"]:
+        L.append(f"| {r['variant']} | {r['status']} | {r['T']:.5f} | {r['solves']} | "
+                 f"{r['points']} | {r['worst']:.5f} | {r['wall']:.1f} |")
+    L.append("")
     L += ["## 4. The paper example's Fig. 7: torque chatter", "",
           f"Section 4's two-link arm, the proven-optimal order {PAPER_BEST}, |tau| <= 140 N·m; "
           "largest torque change between consecutive 1 kHz samples and the torques' total "
@@ -449,6 +476,7 @@ def main(argv=None) -> int:
     res["panda"], pf, _ = section_panda(args.quick)
     res["ur5"] = section_ur5(args.quick)
     res["anchors"] = section_anchors(pf, args.quick)
+    res["choices"] = section_choices(pf, res["panda"]["order"])
     res["fig7"] = section_fig7()
     res["ik"] = section_ik(pf, args.quick)
     med = statistics.median(v["T_active_over_reference"] for v in res["anchors"].values())
