@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
 
 import toptour
 from toptour.model.robot import Robot, as_rows
+
+# property tests draw the same examples on every run (a CI failure is then reproducible, and
+# a pass is not luck); run with HYPOTHESIS_PROFILE=explore to draw fresh ones
+settings.register_profile("ci", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 #: the paper example as a minimal problem file (points by preset, torque limit only)
 PAPER_TOML = """[robot]
