@@ -28,7 +28,7 @@ def _rng(seed):
 
 
 def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 200,
-           workers=None, *, scheme: str | None = None, inner: str = "convex",
+           workers=None, *, scheme: str | None = None, inner: str | None = None,
            inner_options: dict | None = None, progress=None, symmetry="auto",
            mp_context: str | None = None, cache=None, scheduler: str | None = None,
            options: dict | None = None, shape: str | None = None,
@@ -56,7 +56,8 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
         Processes evaluating in parallel (default: all cores; 1: serial, in this process).
     scheme, inner, inner_options
         Inner problem: constraint scheme (default: the inner method's), method (a name of
-        :func:`toptour.topp.names`, default "convex") and its options (e.g. ``{"tol": 1e-9}``).
+        :func:`toptour.topp.names`; default the problem's ``default_method``: "convex", or
+        "sequential" with jerk or torque-rate limits) and its options (e.g. ``{"tol": 1e-9}``).
     progress : bool, optional
         Progress bar on standard error; default: only on a terminal.
     symmetry : {"auto", False}
@@ -102,6 +103,7 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
     n_grid = as_int("n_grid", n_grid, minimum=1)
     if inner_options is not None and not isinstance(inner_options, dict):
         raise ProblemError(f"inner_options: expected a dict, got {type(inner_options).__name__}")
+    inner = problem.default_method if inner is None else inner
     inner_settings = InnerSettings.create(inner, n_grid, scheme, **(inner_options or {}))
     evaluator, sym_reason = make_evaluator(problem, inner_settings, workers=workers,
                                            symmetry=symmetry, mp_context=mp_context,
