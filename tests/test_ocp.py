@@ -360,3 +360,18 @@ def test_missing_casadi_says_how_to_install(monkeypatch):
         casadi_module()
     with pytest.raises(SolverError, match="casadi"):
         free_path_ocp(toptour.paper_example(), REST_ORDER, 4)
+
+
+def test_no_shape_beats_the_free_path_bound(paper):
+    """Two independent computations checked against each other: the optimised shape (toptour's
+    own path family and inner program) is never faster than the free-path optimum (CasADi +
+    IPOPT) beyond the latter's discretization error; and the shape closes most of the gap the
+    paper's path leaves."""
+    bound = free_path_bound(paper, REST_ORDER, resolutions=(10, 20))
+    T_ocp = bound["durations"][-1]
+    err = abs(bound["error_estimate"])
+    shaped = paper.evaluate(REST_ORDER, shape="optimize", shape_options={"max_iter": 15})
+    assert shaped.status == "optimal"
+    assert T_ocp - err <= shaped.duration
+    hermite = paper.evaluate(REST_ORDER).duration
+    assert shaped.duration - T_ocp < 0.5 * (hermite - T_ocp)

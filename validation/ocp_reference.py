@@ -51,13 +51,29 @@ def chord_time(prob, order) -> tuple[float, str]:
     return (res.duration if res.success else float("inf")), res.status
 
 
-def run_case(name, prob, order, resolutions, jit, log) -> dict:
+def shaped(prob, order, budget: float | None) -> dict:
+    """The optimised shape (toptour.optimize_shape, default family) within ``budget`` seconds,
+    or converged (``None``: its default of at most 200 steps)."""
+    t0 = time.perf_counter()
+    opts = {} if budget is None else {"time_limit": budget}
+    r = prob.evaluate(order, n_grid=N_GRID, shape="optimize", shape_options=opts)
+    rep = r.extra.get("shape", {})
+    return {"duration": r.duration if r.success else None, "status": str(r.status),
+            "wall_time": time.perf_counter() - t0, "budget": budget,
+            "worst_limit_use": r.limit_ratios()["worst"] if r.success else None,
+            "iterations": rep.get("iterations"), "message": rep.get("message")}
+
+
+def run_case(name, prob, order, resolutions, jit, log, budget: float = 2.0) -> dict:
     log(f"[{name}] order {list(order)}")
     t0 = time.perf_counter()
     hermite = prob.evaluate(order, n_grid=N_GRID)
     t_h = time.perf_counter() - t0
     T_chord, chord_status = chord_time(prob, order)
     log(f"  hermite {hermite.duration:.6f} s ({hermite.status}), chord {T_chord:.6f} s")
+    shape_budget, shape_conv = shaped(prob, order, budget), shaped(prob, order, None)
+    log(f"  shape {shape_budget['duration']} s in {shape_budget['wall_time']:.1f} s, "
+        f"converged {shape_conv['duration']} s")
     bound = free_path_bound(prob, order, resolutions, jit=jit)
     finest = bound["results"][-1]
     ratios = finest.limit_ratios(17) if finest.success else {}
@@ -84,6 +100,7 @@ def run_case(name, prob, order, resolutions, jit, log) -> dict:
         "hermite": {"duration": hermite.duration, "status": hermite.status,
                     "solve_time": t_h},
         "chord": {"duration": T_chord, "status": chord_status},
+        "shape": shape_budget, "shape_converged": shape_conv,
         "ocp": {k: v for k, v in bound.items() if k != "results"},
         "ocp_finest": {"M": M2, "duration": T2, "limit_ratios": ratios,
                        "knot_speed_max_error": knot_err,
@@ -202,7 +219,8 @@ def _f(x, nd=4):
 
 def _t(d):
     """A toptour time, or its status when there is none."""
-    return _f(d["duration"]) if np.isfinite(d["duration"]) else d["status"]
+    T = d["duration"]
+    return _f(T) if T is not None and np.isfinite(T) else d["status"]
 
 
 def write_report(out_dir: Path, cases, schemes, meta) -> Path:
@@ -222,7 +240,32 @@ def write_report(out_dir: Path, cases, schemes, meta) -> Path:
              "toptour's Hermite solution. The error estimate is the first-order Richardson "
              "estimate (T(M) - T(2M)) of the finer T; 'extrap.' is 2 T(2M) - T(M), 'extrap. p' "
              "uses the order p observed on the three finest resolutions.", "",
-             "| case | T Hermite | T chord | M, 2M | T OCP(M) | T OCP(2M) | error est. | "
+             "## The optimised shape against the floor", "",
+             "shape: `prob.evaluate(order, shape='optimize')` (`toptour.optimize_shape`, the "
+             "default family: knots, tangent vectors and a degree-5 bubble per piece), within "
+             "the time budget given (s, wall) and converged (at most 200 steps); floor: the "
+             "OCP extrapolated with the observed order. The issue's targets: shape <= 1.02 x "
+             "floor rest to rest, <= 1.03 x with the 2 m/s knot speeds; 2 s (2-DOF) and 20 s "
+             "(six-axis) per order.", "",
+             "| case | T Hermite | T chord | T shape (budget) | budget s / wall s | "
+             "T shape (converged) | wall s | floor | shape / floor (budget) | "
+             "shape / floor (converged) | worst limit use |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in cases:
+        tr = c["two_resolutions"]
+        floor = tr["extrapolated_observed_order"]
+        if not np.isfinite(floor):
+            floor = tr["extrapolated"]
+        sb, sc = c["shape"], c["shape_converged"]
+        lines.append(
+            f"| {c['name']} | {_t(c['hermite'])} | {_t(c['chord'])} | {_t(sb)} | "
+            f"{_f(sb['budget'], 0)} / {_f(sb['wall_time'], 1)} | {_t(sc)} | "
+            f"{_f(sc['wall_time'], 1)} | {_f(floor)} | "
+            f"{_f(sb['duration'] / floor if sb['duration'] else None, 3)} | "
+            f"{_f(sc['duration'] / floor if sc['duration'] else None, 3)} | "
+            f"{_f(sc['worst_limit_use'], 4)} |")
+    lines += ["", "## The free-path bound", "",
+              "| case | T Hermite | T chord | M, 2M | T OCP(M) | T OCP(2M) | error est. | "
              "extrap. | p | extrap. p | Hermite / floor | IPOPT it. | solve s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in cases:
@@ -324,9 +367,9 @@ def main(argv=None) -> int:
                  "n_distinct": found.n_distinct, "wall_time": time.perf_counter() - t0}
         log(f"[six-axis] local search: {found.order} T = {found.duration:.6f}")
         cases.append(run_case("six-axis, identity order", six, list(range(six.n_points)),
-                              res_six, jit_six, log))
+                              res_six, jit_six, log, budget=20.0))
         cases.append(run_case("six-axis, local-search order", six, found.order, res_six,
-                              jit_six, log))
+                              jit_six, log, budget=20.0))
         schemes += scheme_comparison("six-axis, identity order", six, list(range(six.n_points)),
                                      (10, 20, 40), jit_six, log)
     figure_paper(cases[0], paper_rest, out_dir / "figures" / "ocp_paper_rest.png")
