@@ -17,7 +17,7 @@ from toptour import examples as ex
 
 def main():
     # 1. the robot: URDF file + tool frame (limits are read from the URDF)
-    robot = toptour.Robot.from_urdf(ex.six_axis_urdf_path(), tool_frame="drill_tip")
+    robot = toptour.UrdfRobot.from_urdf(ex.six_axis_urdf_path(), tool_frame="drill_tip")
     print(robot, "effort", robot.effort_limit, "N·m, speed", robot.velocity_limit, "rad/s")
 
     # 2. Cartesian task points (m) with the drill pointing down; every IK solution per hole

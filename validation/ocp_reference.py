@@ -47,7 +47,7 @@ def chord_time(prob, order) -> tuple[float, str]:
     timing = TimingProblem(path=HermitePath(pts, knots=chord_knots(pts)), robot=prob.robot,
                            limits=prob.limits, boundary_speed=prob.boundary_speed,
                            knot_speed=prob.knot_speed)
-    res = timing.solve(n_grid=N_GRID)
+    res = toptour.solve(timing, n_grid=N_GRID)
     return (res.duration if res.success else float("inf")), res.status
 
 
