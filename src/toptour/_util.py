@@ -16,3 +16,27 @@ def plain(x):
     if isinstance(x, float):
         return x if math.isfinite(x) else None
     return x
+
+
+def read_text(path, kind: str, what: str = "read") -> str:
+    """The text of a user's file, or a :class:`~toptour.errors.ProblemError` naming it: not
+    found, a directory, not UTF-8 (a byte-order mark is allowed), or holding NUL bytes.
+    ``kind`` says what the file should be (``"a problem file is TOML text"``)."""
+    from pathlib import Path
+
+    from .errors import ProblemError
+
+    path = Path(path)
+    if path.is_dir():
+        raise ProblemError(f"{path}: is a directory, not a file ({kind})")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise ProblemError(f"{path}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemError(f"{path}: not UTF-8 text (byte {exc.start}): {kind}") from None
+    except OSError as exc:
+        raise ProblemError(f"{path}: cannot {what}: {exc.strerror}") from None
+    if "\x00" in text:
+        raise ProblemError(f"{path}: holds NUL bytes: {kind}")
+    return text

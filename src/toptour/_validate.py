@@ -106,6 +106,18 @@ def as_optional_limit(name: str, value, *, allow_zero: bool = False) -> float | 
     return as_positive_float(name, value, allow_zero=allow_zero, allow_inf=True)
 
 
+def make_options(options_type, values: dict, what: str):
+    """``options_type(**values)`` (a dataclass of options), refusing unknown names with the list
+    of known ones; ``what`` names whose options they are (``"inner method 'ipm'"``)."""
+    import dataclasses
+
+    names = [f.name for f in dataclasses.fields(options_type)]
+    unknown = sorted(set(values) - set(names))
+    if unknown:
+        raise ProblemError(f"{unknown[0]}: not an option of {what}; its options are {names}")
+    return options_type(**values)
+
+
 def as_choice(name: str, value, choices) -> str:
     if not isinstance(value, str) or value not in choices:
         raise ProblemError(f"{name}: unknown value {value!r}; choose one of {sorted(choices)}")

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._util import plain
+from ._util import plain, read_text
 from .errors import ProblemError, ToptourError
 from .topp.result import USABLE
 
@@ -40,15 +40,7 @@ def read_orders(path, n_points: int) -> list[list[int]]:
     from .tour.problem import check_order
 
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ProblemError(f"{path}: not UTF-8 text (byte {exc.start}): an orders file is "
-                           f"CSV or JSON text") from None
-    except OSError as exc:
-        raise ProblemError(f"{path}: cannot read orders: {exc.strerror}") from None
-    if "\x00" in text:
-        raise ProblemError(f"{path}: holds NUL bytes: an orders file is CSV or JSON text")
+    text = read_text(path, "an orders file is CSV or JSON text", what="read orders")
     if path.suffix.lower() == ".json":
         try:
             raw = json.loads(text)

@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._util import read_text
 from ..errors import ProblemError, ToptourError
 from ..examples import paper_task_points
 from ..model.ik import planar_configurations, select_configurations, task_configurations
@@ -288,20 +289,7 @@ def parse_problem(doc: dict, source: str = "<string>", text: str = "") -> Proble
 
 def load_problem(path) -> ProblemFile:
     """Read and check a TOML problem file."""
-    path = Path(path)
-    if path.is_dir():
-        raise ProblemError(f"{path}: is a directory, not a problem file")
-    try:
-        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is allowed
-    except FileNotFoundError:
-        raise ProblemError(f"{path}: no such file") from None
-    except UnicodeDecodeError as exc:
-        raise ProblemError(f"{path}: not UTF-8 text (byte {exc.start}): a problem file is TOML "
-                           f"text") from None
-    except OSError as exc:
-        raise ProblemError(f"{path}: cannot read: {exc.strerror}") from None
-    if "\x00" in text:
-        raise ProblemError(f"{path}: holds NUL bytes: a problem file is TOML text")
+    text = read_text(path, "a problem file is TOML text")
     return loads_problem(text, source=str(path))
 
 

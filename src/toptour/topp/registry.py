@@ -15,13 +15,12 @@ itself; what still fails is "inaccurate", with the worst violation in the messag
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .._validate import as_choice
+from .._validate import as_choice, make_options
 from ..errors import ProblemError
 from .certify import DENSE_TOL, check, dense_rows
 from .result import Status
@@ -84,12 +83,7 @@ class InnerSolver:
 
     def make_options(self, options: dict):
         """The options object from keyword values; unknown names raise a clear error."""
-        names = [f.name for f in dataclasses.fields(self.options)]
-        unknown = sorted(set(options) - set(names))
-        if unknown:
-            raise ProblemError(f"{unknown[0]}: not an option of inner method {self.name!r}; "
-                               f"its options are {names}")
-        return self.options(**options)
+        return make_options(self.options, options, f"inner method {self.name!r}")
 
 
 _SOLVERS: dict[str, InnerSolver] = {}

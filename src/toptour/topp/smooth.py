@@ -31,8 +31,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..errors import ProblemError
-from .result import MAX_SAMPLES, Parameterization, Trajectory, position_use
+from .result import Parameterization, Trajectory, position_use
 
 QUAD, START, END = 0, 1, 2
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
@@ -199,20 +198,6 @@ class SmoothParameterization(Parameterization):
         s = np.clip(np.minimum(grid.s[k] + grid.ds[k] * u, grid.s[k + 1]), 0.0, 1.0)
         return trajectory_at(self.timing, s, grid.segment[k], np.sqrt(np.maximum(a, 0.0)), b, j,
                              times)
-
-    def sample(self, dt: float) -> Trajectory:
-        self._require()
-        dt = float(dt)
-        if not np.isfinite(dt) or dt <= 0:
-            raise ProblemError(f"dt: must be a positive time step, got {dt}")
-        T = self.duration
-        if T / dt > MAX_SAMPLES:
-            raise ProblemError(f"dt: {dt} s over T = {T:.6g} s is more than {MAX_SAMPLES} "
-                               f"samples; use a larger step")
-        times = np.arange(int(np.floor(T / dt)) + 1) * dt
-        if times[-1] < T - 1e-12 * max(T, 1.0):
-            times = np.append(times, T)
-        return self.sample_at(times)
 
     def limit_ratios(self, n_dense: int = 16) -> dict[str, float]:
         """Worst use of every limit family on a dense resampling of the smooth profile

@@ -8,14 +8,13 @@ naming it, and every searcher honours the common budget (``time_limit``, ``max_e
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..._validate import as_int, as_optional_limit
+from ..._validate import as_int, as_optional_limit, make_options
 from ...errors import ProblemError
 
 
@@ -139,12 +138,7 @@ class Searcher:
     description: str = ""
 
     def make_options(self, options: dict):
-        names = [f.name for f in dataclasses.fields(self.options)]
-        unknown = sorted(set(options) - set(names))
-        if unknown:
-            raise ProblemError(f"{unknown[0]}: not an option of method {self.name!r}; its "
-                               f"options are {names}")
-        return self.options(**options)
+        return make_options(self.options, options, f"method {self.name!r}")
 
 
 _SEARCHERS: dict[str, Searcher] = {}
