@@ -20,7 +20,8 @@ Example (``examples/paper.toml`` is section 4 of the paper)::
 
     [inner]
     method = "convex"
-    n_grid = 200
+    n_grid = 200                  # intervals in total; or intervals_per_segment = 20 (the
+                                  # default when neither is given)
 
     [search]
     method = "ga"
@@ -43,6 +44,7 @@ from ..examples import paper_task_points
 from ..model.ik import planar_configurations, select_configurations, task_configurations
 from ..model.planar import PlanarTwoLink
 from ..model.urdf import UrdfRobot
+from ..topp.grid import resolve_n_grid
 from ..topp.registry import InnerSettings
 from ..tour.problem import TraversalProblem
 from .store import problem_fingerprint
@@ -62,7 +64,8 @@ SCHEMA: dict[str, dict[str, tuple[tuple, bool]]] = {
     "limits": {"torque": (_ARRAY, False), "velocity": (_ARRAY, False),
                "acceleration": (_ARRAY, False), "tool_speed": (_NUM, False)},
     "speeds": {"boundary": ((list,), False), "knot": (_ARRAY, False)},
-    "inner": {"method": ((str,), False), "n_grid": ((int,), False), "scheme": ((str,), False),
+    "inner": {"method": ((str,), False), "n_grid": ((int,), False),
+              "intervals_per_segment": ((int,), False), "scheme": ((str,), False),
               "path": ((str,), False)},
     "search": {"method": ((str,), False), "seed": ((int,), False),
                "options": ((dict,), False)},
@@ -238,7 +241,12 @@ def parse_problem(doc: dict, source: str = "<string>", text: str = "") -> Proble
             task_points=task, configurations=configs)
     except ProblemError as exc:
         _fail(source, "problem", str(exc))
-    inner = {"method": inner_doc.get("method", "convex"), "n_grid": inner_doc.get("n_grid", 200),
+    try:  # a total, or a count per segment (default 20 per segment)
+        n_grid = resolve_n_grid(problem.n_points - 1, inner_doc.get("n_grid"),
+                                inner_doc.get("intervals_per_segment"))
+    except ProblemError as exc:
+        _fail(source, "[inner] n_grid", str(exc))
+    inner = {"method": inner_doc.get("method", "convex"), "n_grid": n_grid,
              "scheme": inner_doc.get("scheme")}
     search_doc = doc.get("search", {})
     search = {"method": search_doc.get("method", "ga"), "seed": search_doc.get("seed", 0),

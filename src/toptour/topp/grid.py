@@ -85,3 +85,40 @@ def _make_grid(knot_bytes: bytes, n_grid: int) -> Grid:
         arr.flags.writeable = False
     return Grid(s=s, segment=segment, knot_index=knot_index)
 
+
+
+#: intervals per path segment when neither a total nor a per-segment count is given (the
+#: paper's example: 11 points, 10 segments, N = 200)
+DEFAULT_INTERVALS_PER_SEGMENT = 20
+
+
+def resolve_n_grid(n_segments: int, n_grid=None, intervals_per_segment=None) -> int:
+    """Total grid intervals N from a total or a per-segment count (not both).
+
+    Parameters
+    ----------
+    n_segments : int
+        Path segments (points - 1).
+    n_grid : int, optional
+        An explicit total N (the older API; shared among segments by :func:`make_grid`, so a
+        count that is not a multiple of ``n_segments`` gives an uneven grid).
+    intervals_per_segment : int, optional
+        Intervals per segment; N = ``intervals_per_segment * n_segments``: every segment gets
+        the same count, so the grid is mirror-symmetric (T(L) = T(reversed L) where the
+        problem is) and a segment's program does not depend on its position in the order.
+
+    Neither given: :data:`DEFAULT_INTERVALS_PER_SEGMENT` per segment.
+    """
+    n_segments = as_int("n_segments", n_segments, minimum=1)
+    if n_grid is not None and intervals_per_segment is not None:
+        raise ProblemError(f"n_grid: give either a total (n_grid={n_grid!r}) or a count per "
+                           f"segment (intervals_per_segment={intervals_per_segment!r}), not both")
+    if n_grid is not None:
+        return as_int("n_grid", n_grid, minimum=1)
+    k = DEFAULT_INTERVALS_PER_SEGMENT if intervals_per_segment is None else as_int(
+        "intervals_per_segment", intervals_per_segment, minimum=1)
+    total = k * n_segments
+    if total > MAX_INTERVALS:
+        raise ProblemError(f"intervals_per_segment: {k} intervals x {n_segments} segments = "
+                           f"{total} is more than toptour builds ({MAX_INTERVALS})")
+    return total

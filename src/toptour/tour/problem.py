@@ -11,6 +11,7 @@ from ..constraints.limits import Limits
 from ..errors import ProblemError
 from ..model.path import PATH_KINDS, make_path
 from ..model.robot import Robot
+from ..topp.grid import resolve_n_grid
 from ..topp.registry import solve
 from ..topp.timing import TimingProblem
 
@@ -238,8 +239,9 @@ class TraversalProblem:
                              limits=self.limits, boundary_speed=self.boundary_speed,
                              knot_speed=self.knot_speed)
 
-    def evaluate(self, order, method: str = "convex", n_grid: int = 200,
-                 scheme: str | None = None, *, configs=None, **options):
+    def evaluate(self, order, method: str = "convex", n_grid: int | None = None,
+                 scheme: str | None = None, *, configs=None,
+                 intervals_per_segment: int | None = None, **options):
         """Minimum traversal time along the path through the points in ``order``.
 
         Parameters
@@ -249,10 +251,15 @@ class TraversalProblem:
         method : str
             An inner method (:func:`toptour.topp.names`): ``"convex"`` (default), ``"toppra"``,
             ``"rbf"``, ...
-        n_grid : int
-            Grid intervals N.
+        n_grid : int, optional
+            Grid intervals N in total (shared among the segments by
+            :func:`toptour.topp.grid.make_grid`).
         scheme : str, optional
             Default: the method's own ("hull" for convex, "interpolation" for toppra).
+        intervals_per_segment : int, optional
+            Grid intervals per path segment instead of a total (not both); neither given: 20
+            per segment (:func:`toptour.topp.grid.resolve_n_grid`), so the paper's 11 points
+            get N = 200.
         configs : sequence of int (n_c,), optional
             Configuration index per point (see ``configurations``); default ``points``.
         **options
@@ -265,6 +272,7 @@ class TraversalProblem:
             ``order`` and ``configs`` record what was evaluated.
         """
         order = check_order(order, self.n_points)
+        n_grid = resolve_n_grid(self.n_points - 1, n_grid, intervals_per_segment)
         result = solve(self.timing(order, configs), method=method, n_grid=n_grid,
                        scheme=scheme, **options)
         return replace(result, order=[int(i) for i in order],

@@ -6,8 +6,8 @@ import time
 
 import numpy as np
 
-from .._validate import as_int
 from ..errors import ProblemError
+from ..topp.grid import resolve_n_grid
 from ..topp.registry import InnerSettings
 from . import searchers
 from .evaluator import make_evaluator
@@ -25,8 +25,8 @@ def _rng(seed):
     return np.random.default_rng(int(seed)), int(seed)
 
 
-def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 200,
-           workers=None, *, scheme: str | None = None, inner: str = "convex",
+def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int | None = None,
+           workers=None, *, intervals_per_segment: int | None = None, scheme: str | None = None, inner: str = "convex",
            inner_options: dict | None = None, progress=None, symmetry="auto",
            mp_context: str | None = None, cache=None, scheduler: str | None = None,
            options: dict | None = None, **method_options) -> SearchResult:
@@ -47,8 +47,13 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
         ``"exhaustive"``: every order (small n only), proven.
     seed : int or numpy.random.Generator
         Seeds every random choice; the same seed gives the same result for any ``workers``.
-    n_grid : int
-        Grid intervals N of the inner problem.
+    n_grid : int, optional
+        Grid intervals N of the inner problem in total (the older API).
+    intervals_per_segment : int, optional
+        Grid intervals per path segment instead of a total (not both). Neither given: 20 per
+        segment (:func:`toptour.topp.grid.resolve_n_grid`; N = 200 for the paper's 11 points),
+        which keeps the grid mirror-symmetric and every segment's program the same wherever
+        it sits in the order.
     workers : int, optional
         Processes evaluating in parallel (default: all cores; 1: serial, in this process).
     scheme, inner, inner_options
@@ -83,7 +88,7 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
     searcher = searchers.get(method)
     opts = searcher.make_options({**(options or {}), **method_options})
     rng, seed_out = _rng(seed)
-    n_grid = as_int("n_grid", n_grid, minimum=1)
+    n_grid = resolve_n_grid(problem.n_points - 1, n_grid, intervals_per_segment)
     if inner_options is not None and not isinstance(inner_options, dict):
         raise ProblemError(f"inner_options: expected a dict, got {type(inner_options).__name__}")
     inner_settings = InnerSettings.create(inner, n_grid, scheme, **(inner_options or {}))
