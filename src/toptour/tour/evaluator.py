@@ -133,6 +133,23 @@ class Evaluator:
                 self.improvements.append((base + i + 1, self.n_distinct, float(d)))
         return out
 
+    def record(self, tour, answer: Answer) -> None:
+        """Count and cache one evaluation solved elsewhere (e.g. with its profile, by
+        :mod:`toptour.tour.incremental`), as :meth:`evaluate` would."""
+        t = tuple(int(i) for i in tour)
+        k = self.key(t)
+        if k not in self.cache:
+            self.cache[k] = answer
+            self.n_distinct += 1
+            if not np.isfinite(answer[0]):
+                self.n_infeasible += 1
+                self.reasons[answer[2]] = self.reasons.get(answer[2], 0) + 1
+        self.n_evaluations += 1
+        d = float(self.cache[k][0])
+        if d < self.best:
+            self.best, self.best_tour = d, t
+            self.improvements.append((self.n_evaluations, self.n_distinct, d))
+
     def lookup(self, tour) -> tuple[float, str, str] | None:
         return self.cache.get(self.key(tour))
 

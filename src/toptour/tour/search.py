@@ -26,7 +26,8 @@ def _rng(seed):
 
 
 def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int | None = None,
-           workers=None, *, intervals_per_segment: int | None = None, scheme: str | None = None, inner: str = "convex",
+           workers=None, *, intervals_per_segment: int | None = None,
+           scheme: str | None = None, inner: str = "convex",
            inner_options: dict | None = None, progress=None, symmetry="auto",
            mp_context: str | None = None, cache=None, scheduler: str | None = None,
            options: dict | None = None, **method_options) -> SearchResult:
