@@ -135,3 +135,43 @@ def six_axis_example(tool_speed_limit: float | None = SIX_AXIS_TOOL_SPEED,
     points = select_configurations(configs, SIX_AXIS_REFERENCE)
     return TraversalProblem(robot=robot, points=points, tool_speed_limit=tool_speed_limit,
                             path=path, task_points=six_axis_task_points())
+
+
+def random_planar_points(n: int, seed: int = 0, r_min: float = 0.2,
+                         r_max: float = 1.8) -> np.ndarray:
+    """``n`` Cartesian points (m), shape (n, 2), uniform over the annulus ``r_min <= |p| <=
+    r_max`` around the base of the paper's arm (reach 1.8 m), from ``numpy``'s seeded
+    generator; points closer than 1 cm to an earlier one are drawn again."""
+    from ._validate import as_int
+
+    n = as_int("n", n, minimum=2)
+    rng = np.random.default_rng(as_int("seed", seed, minimum=0))
+    pts: list = []
+    while len(pts) < n:
+        r = np.sqrt(rng.uniform(r_min**2, r_max**2))
+        th = rng.uniform(0.0, 2 * np.pi)
+        p = np.array([r * np.cos(th), r * np.sin(th)])
+        if all(np.linalg.norm(p - x) >= 0.01 for x in pts):
+            pts.append(p)
+    return np.array(pts)
+
+
+def random_planar_example(n: int, seed: int = 0, knot_speed=None, elbow=+1,
+                          torque_limit: float = 140.0) -> TraversalProblem:
+    """The paper's arm (textbook model, |tau| <= 140 N·m, rest to rest) and ``n`` random
+    reachable points (:func:`random_planar_points`); ``knot_speed`` (m/s) at interior points
+    as in :func:`paper_example` (random orders are mostly infeasible at the paper's 2 m/s; 0.5
+    m/s is a sensible choice for random points); ``elbow`` +1, -1 or ``"both"``."""
+    robot = PlanarTwoLink()
+    task = random_planar_points(n, seed)
+    configurations = None
+    if isinstance(elbow, str):
+        if elbow != "both":
+            raise ProblemError(f"elbow: must be +1, -1 or 'both', got {elbow!r}")
+        configurations = planar_configurations(robot, task, elbows=(+1, -1))
+        Q = np.array([c[0] for c in configurations])
+    else:
+        Q = robot.ik_branch(task, elbow=elbow)
+    return TraversalProblem(robot=robot, points=Q, torque_limit=torque_limit,
+                            knot_speed=knot_speed, task_points=task,
+                            configurations=configurations)

@@ -86,6 +86,8 @@ class Evaluator:
         self.n_evaluations = 0
         self.n_distinct = 0
         self.n_infeasible = 0
+        #: tours valued incrementally (:mod:`toptour.tour.incremental`), not by a full solve
+        self.n_incremental = 0
         self.reasons: dict[str, int] = {}
         self.best = float("inf")
         self.best_tour: tuple | None = None

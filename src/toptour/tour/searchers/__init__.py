@@ -7,10 +7,12 @@
 ``surrogate``  open-path TSP (LKH) on a pairwise surrogate, evaluated once
 ``exact``      dynamic program / branch and bound over segment times (proves optimality)
 ``exhaustive`` every order (small n; proves optimality)
+``scalable``   LKH start, local search on the true T with incremental move values, bound
+``auto``       ``exact`` for small problems, else ``scalable``
 =============  ==========================================================================
 """
 
-from . import exact, exhaustive, ga, local, surrogate  # noqa: F401 - registers them
+from . import exact, exhaustive, ga, local, scalable, surrogate  # noqa: F401 - registers them
 from .base import Budget, BudgetOptions, Outcome, SearchContext, Searcher, get, names, register
 
 __all__ = ["Budget", "BudgetOptions", "Outcome", "SearchContext", "Searcher", "get", "names",

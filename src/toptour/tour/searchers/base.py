@@ -29,7 +29,8 @@ class BudgetOptions:
         Wall time (s) after which the searcher stops with the best found (checked between
         batches of evaluations, so it is honoured within about one batch).
     max_evaluations : int, optional
-        Order evaluations (requests, cache hits included) after which it stops.
+        Order evaluations (requests, cache hits and incremental move values included) after
+        which it stops.
     """
 
     time_limit: float | None = None
@@ -54,8 +55,17 @@ class Budget:
         self.time_limit = time_limit
         self.max_evaluations = max_evaluations
         self.t0 = time.perf_counter()
-        self.start_evals = evaluator.n_evaluations
+        self.start_evals = self._count()
         self.stopped_by: str | None = None
+
+    def _count(self) -> int:
+        return self.evaluator.n_evaluations + getattr(self.evaluator, "n_incremental", 0)
+
+    def remaining(self) -> float:
+        """Seconds left (inf without a time limit)."""
+        if self.time_limit is None:
+            return float("inf")
+        return max(0.0, self.time_limit - self.elapsed())
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.t0
@@ -63,7 +73,7 @@ class Budget:
     def exhausted(self) -> bool:
         """True once the time or the evaluations are used up (and remembers which)."""
         if self.max_evaluations is not None and \
-                self.evaluator.n_evaluations - self.start_evals >= self.max_evaluations:
+                self._count() - self.start_evals >= self.max_evaluations:
             self.stopped_by = "max_evaluations"
             return True
         if self.time_limit is not None and self.elapsed() >= self.time_limit:

@@ -1,0 +1,418 @@
+"""Incremental evaluation of moves: only the path segments next to a move are solved again.
+
+On the Hermite path (uniform knots) segment ``j`` of a tour is fixed by the nodes at positions
+``j - 1 .. j + 2`` (:mod:`toptour.tour.exact.segments`). A move (segment reversal, block
+move, swap) changes only the segments whose four nodes it touches; every other segment of the
+new tour is a segment of the current one (the same four nodes, or their mirror image inside a
+reversed block).
+
+Two modes, chosen by :func:`incremental_mode`:
+
+``"segments"`` (every interior knot speed prescribed)
+    ``a = sdot^2`` is fixed at every knot and the discretized program separates: ``T(L)`` is
+    *exactly* the sum of its segment programs (each with the interval count the grid gives
+    it). A move's ``T`` is the current ``T`` minus the removed segments plus the new ones,
+    each solved once and cached (per segment class and nodes), so the value is exact (to the
+    inner solver's tolerance) and costs a few small solves.
+``"window"`` (knot speeds free, e.g. rest to rest)
+    The knots couple the segments. The changed segments, widened by ``margin`` segments on
+    each side, form *windows*; each window is solved as one program whose end values of ``a``
+    are those of the current optimal profile at the same knots (the tour's own boundary
+    speeds where a window reaches the start or the end). The current profile outside the
+    windows and the windows' optima together form a feasible profile of the new tour, so the
+    value returned, ``T_cur - (removed segment times) + (window times)``, is an *upper
+    bound* on the new ``T``: an improving value proves an improvement. It is then confirmed
+    (and the profile renewed) by one full solve (:meth:`Incremental.accept`).
+
+Both need the Hermite path, an exact inner method (``entry.exact``) and a scheme whose rows
+each live on one interval of one segment (``SEPARABLE_SCHEMES``); otherwise the mode is
+``"full"`` and every move is a full solve. Mirror images are used only when the problem has
+segment mirror symmetry (:func:`~toptour.tour.symmetry.segment_symmetry`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ToptourError
+from ..model.path import PiecewiseCubicPath
+from ..topp.registry import solve_discretization
+from ..topp.result import Status
+from ..topp.timing import TimingProblem
+from .evaluator import Answer, WorkerState
+from .exact.segments import (
+    FIRST,
+    LAST,
+    MID,
+    SEPARABLE_SCHEMES,
+    _mirror,
+    segment_classes,
+    segment_coefficients,
+    solve_segment,
+)
+from .symmetry import segment_symmetry
+
+#: the modes of :class:`Incremental`
+MODES = ("segments", "window", "full")
+
+
+def incremental_mode(problem, inner) -> tuple[str, str]:
+    """(mode, reason): how moves of ``problem`` can be evaluated incrementally."""
+    if problem.n_points < 5:
+        return "full", "fewer than 5 points: every move changes most segments"
+    if problem.path != "hermite":
+        return "full", f"path {problem.path!r}: a segment depends on the whole order"
+    if not inner.entry.exact:
+        return "full", f"inner method {inner.method!r} is not exact"
+    if inner.scheme not in SEPARABLE_SCHEMES:
+        return "full", f"scheme {inner.scheme!r} couples segments at knots"
+    if problem.knot_speed is not None:
+        return "segments", "knot speeds prescribed: T is a sum of segment times (exact)"
+    return "window", ("knot speeds free: windows with the current knot speeds at their ends "
+                      "(an upper bound, confirmed by a full solve)")
+
+
+# -- worker tasks -----------------------------------------------------------------------------
+def solve_profile(state: WorkerState, tour):
+    """Worker task: (Answer, a at every knot (n,), segment times (n - 1,)) of one tour.
+
+    ``a`` is ``sdot^2`` (1/s^2) in the full path's parameter; both arrays are None unless the
+    result is trusted.
+    """
+    try:
+        r = state.evaluate(tour)
+    except ToptourError as exc:
+        return Answer(float("inf"), Status.INVALID, f"{type(exc).__name__}: {exc}"), None, None
+    ans = Answer.of(r)
+    if not np.isfinite(ans.duration):
+        return ans, None, None
+    kidx = r.discretization.grid.knot_index
+    return ans, np.asarray(r.a)[kidx].copy(), np.diff(np.asarray(r.t)[kidx])
+
+
+def window_path(q: np.ndarray, kinds, tuples) -> PiecewiseCubicPath:
+    """The path of consecutive segments (``kinds``, node ``tuples`` of each, points ``q``) on
+    knots ``0, 1/m, .., 1`` (m segments)."""
+    m = len(kinds)
+    coeffs = np.empty((m, 4, q.shape[1]))
+    for k, (kind, tup) in enumerate(zip(kinds, tuples, strict=True)):
+        coeffs[k] = segment_coefficients(kind, q[list(tup)][None])[0]
+    coeffs *= (float(m) ** np.arange(4))[None, :, None]  # sigma = m (s - knot)
+    first = tuples[0][0] if kinds[0] == FIRST else tuples[0][1]
+    pts = [first] + [t[1] if kd == FIRST else t[2] for kd, t in zip(kinds, tuples, strict=True)]
+    return PiecewiseCubicPath(knots=np.linspace(0.0, 1.0, m + 1), points=q[pts], coeffs=coeffs)
+
+
+def solve_window(state: WorkerState, item) -> float:
+    """Worker task: least T (s) of a window ``(kinds, tuples, count, a0, a1, h)``; inf if not
+    certified.
+
+    ``a0`` / ``a1``: ``sdot^2`` (1/s^2, full path's parameter) prescribed at the window's first
+    and last knot, or None where the window reaches the tour's start / end (then the problem's
+    boundary speed applies); ``h``: the full path's knot spacing.
+    """
+    kinds, tuples, count, a0, a1, h = item
+    problem, inner = state.problem, state.inner
+    m = len(kinds)
+    try:
+        path = window_path(state.nodes.q, kinds, tuples)
+        b0, b1 = problem.boundary_speed
+        timing = TimingProblem(path=path, robot=problem.robot, limits=problem.limits,
+                               boundary_speed=(b0 if a0 is None else 0.0,
+                                               b1 if a1 is None else 0.0))
+        disc = timing.discretize(count * m, inner.scheme)
+        scale = (m * h) ** 2  # a_window = a_full / (m h)^2
+        val = disc.fixed_value.copy()
+        if a0 is not None:
+            val[0] = a0 / scale
+        if a1 is not None:
+            val[-1] = a1 / scale
+        disc = dataclasses.replace(disc, fixed_value=val)
+        r = solve_discretization(disc, inner.entry, inner.option_dict)
+    except ToptourError:
+        return float("inf")
+    return Answer.of(r).duration
+
+
+# -- the incremental evaluator ------------------------------------------------------------------
+def segment_keys(tour) -> list[tuple]:
+    """``(kind, nodes)`` of each segment of a tour (n - 1 of them; n >= 4)."""
+    t = tuple(int(v) for v in tour)
+    n = len(t)
+    keys = [(FIRST, t[0:3])]
+    keys += [(MID, t[j - 1:j + 3]) for j in range(1, n - 2)]
+    keys.append((LAST, t[n - 3:]))
+    return keys
+
+
+@dataclass
+class Current:
+    """The tour moves are measured from: T (s), and in window mode its knot ``a`` (by node)
+    and segment times (s)."""
+
+    tour: tuple
+    duration: float
+    keys: dict  # segment key -> position in the tour (mirror images too, where allowed)
+    seg_time: np.ndarray | None = None
+    a_node: dict | None = None
+
+
+class Incremental:
+    """Values of moved tours from the segments next to the move.
+
+    Parameters
+    ----------
+    evaluator : toptour.tour.evaluator.Evaluator
+        Its executor solves the segment and window programs; its cache and counters record
+        the full solves of :meth:`accept`.
+    margin : int
+        Window mode: segments added on each side of the changed ones.
+    max_window : int
+        Window mode: a move whose windows hold more segments than this is solved in full.
+    """
+
+    def __init__(self, evaluator, margin: int = 1, max_window: int = 24):
+        self.evaluator = evaluator
+        self.problem = evaluator.problem
+        self.inner = evaluator.inner
+        self.nodes = evaluator.nodes
+        self.mode, self.reason = incremental_mode(self.problem, self.inner)
+        self.margin = int(margin)
+        self.max_window = int(max_window)
+        n = self.problem.n_points
+        self.n = n
+        self.h = 1.0 / (n - 1)
+        self.mirror = segment_symmetry(self.problem, self.inner)
+        if self.mode != "full":
+            self.classes = segment_classes(self.problem, self.inner.n_grid,
+                                           free_knots=self.mode == "window")
+            counts = {c[1] for c in self.classes}
+            self.uniform = len(counts) == 1 and len({c for c in self.classes[1:-1]}) <= 1
+            self.count = min(counts)
+            if self.mode == "window" and not self.uniform:
+                self.mode, self.reason = "full", (
+                    "the grid gives the segments different interval counts (use "
+                    "intervals_per_segment)")
+        self.segment_cache: dict = {}
+        self._profiles: dict = {}
+        self.current: Current | None = None
+        self.n_moves = 0  # move values computed
+        self.n_segment_solves = 0
+        self.n_window_solves = 0
+        self.n_full = 0
+        self.solve_time = 0.0
+
+    # -- segments mode -------------------------------------------------------------------
+    def _seg_key(self, j: int, key: tuple) -> tuple:
+        """Cache key of segment ``key`` at position ``j``: (class, nodes), mirror-canonical."""
+        cls = self.classes[j]
+        kind, tup = key
+        if self.mirror:
+            mc, mt = _mirror(cls), tup[::-1]
+            if (mc, mt) < (cls, tup):
+                return mc, mt
+        return cls, tup
+
+    def _solve_segments(self, wanted: list[tuple]) -> None:
+        todo = [k for k in dict.fromkeys(wanted) if k not in self.segment_cache]
+        if not todo:
+            return
+        items = [(cls[0], tup, cls[1], cls[2], cls[3]) for cls, tup in todo]
+        t0 = time.perf_counter()
+        answers = self.evaluator.executor.map(solve_segment, items)
+        self.solve_time += time.perf_counter() - t0
+        self.n_segment_solves += len(items)
+        for k, a in zip(todo, answers, strict=True):
+            self.segment_cache[k] = float(Answer(*a).duration)
+
+    def segment_sum(self, tour) -> float:
+        """Segments mode: the sum of the tour's segment times (s) = its T."""
+        keys = [self._seg_key(j, k) for j, k in enumerate(segment_keys(tour))]
+        self._solve_segments(keys)
+        return float(sum(self.segment_cache[k] for k in keys))
+
+    # -- the current tour ----------------------------------------------------------------
+    def _index(self, tour) -> dict:
+        out = {}
+        for j, key in enumerate(segment_keys(tour)):
+            out[key] = j
+            if self.mirror and key[0] == MID:
+                out[(MID, key[1][::-1])] = j
+        return out
+
+    def set_current(self, tour, duration: float | None = None) -> float:
+        """Measure moves from ``tour`` (solved in full, through the evaluator's cache)."""
+        tour = tuple(int(v) for v in tour)
+        if self.mode == "window":
+            ans, a, seg = self._full_profile(tour)
+            d = ans.duration
+            a_node = None if a is None else {v: float(x) for v, x in zip(tour, a, strict=True)}
+            self.current = Current(tour, d, self._index(tour), seg, a_node)
+            return d
+        if duration is None:
+            duration = (self.segment_sum(tour) if self.mode == "segments" and self.uniform
+                        else float(self.evaluator.evaluate([tour])[0]))
+        self.current = Current(tour, float(duration), self._index(tour) if self.mode != "full"
+                               else {})
+        return float(duration)
+
+    def _full_profile(self, tour):
+        if tour in self._profiles:
+            self.evaluator.record(tour, self._profiles[tour][0])
+            return self._profiles[tour]
+        t0 = time.perf_counter()
+        ans, a, seg = self.evaluator.executor.map(solve_profile, [tour])[0]
+        self.solve_time += time.perf_counter() - t0
+        self.n_full += 1
+        out = (Answer(*ans), a, seg)
+        self.evaluator.record(tour, out[0])
+        if len(self._profiles) > 64:
+            self._profiles.pop(next(iter(self._profiles)))
+        self._profiles[tour] = out
+        return out
+
+    def accept(self, tour) -> float:
+        """Make ``tour`` current (one full solve in window mode); returns its certified T."""
+        return self.set_current(tour)
+
+    # -- values of moves -----------------------------------------------------------------
+    def changed(self, tour) -> list[int]:
+        """Positions of the segments of ``tour`` that are not segments of the current tour."""
+        cur = self.current.tour
+        n = self.n
+        diff = [p for p in range(n) if tour[p] != cur[p]]
+        if not diff:
+            return []
+        lo, hi = diff[0], diff[-1]
+        keys = self.current.keys
+        out = []
+        for j in range(max(0, lo - 2), min(n - 1, hi + 2)):
+            kind = FIRST if j == 0 else LAST if j == n - 2 else MID
+            tup = tour[0:3] if kind == FIRST else tour[n - 3:] if kind == LAST \
+                else tour[j - 1:j + 3]
+            if (kind, tup) not in keys:
+                out.append(j)
+        return out
+
+    def values(self, tours) -> np.ndarray:
+        """T (s) of each tour: exact (segments mode, full mode) or an upper bound (window
+        mode; inf when a window is infeasible with the current knot speeds)."""
+        tours = [tuple(int(v) for v in t) for t in tours]
+        if self.mode == "full" or self.current is None:
+            return self.evaluator.evaluate(tours)
+        self.n_moves += len(tours)
+        self.evaluator.n_incremental += len(tours)
+        if self.mode == "segments":
+            if not self.uniform:  # a segment's class depends on its position: sum them all
+                return np.array([self.segment_sum(t) for t in tours])
+            return self._segment_values(tours)
+        return self._window_values(tours)
+
+    def _segment_values(self, tours) -> np.ndarray:
+        cur = self.current
+        plans = []
+        wanted = []
+        for t in tours:
+            ch = self.changed(t)
+            new = [self._seg_key(j, k) for j, k in ((j, self._key_at(t, j)) for j in ch)]
+            old = self._removed(t, ch)
+            plans.append((new, old))
+            wanted += new + old
+        self._solve_segments(wanted)
+        out = np.empty(len(tours))
+        for i, (new, old) in enumerate(plans):
+            out[i] = cur.duration + sum(self.segment_cache[k] for k in new) - sum(
+                self.segment_cache[k] for k in old)
+        return out
+
+    def _key_at(self, tour, j: int) -> tuple:
+        n = self.n
+        if j == 0:
+            return FIRST, tour[0:3]
+        if j == n - 2:
+            return LAST, tour[n - 3:]
+        return MID, tour[j - 1:j + 3]
+
+    def _removed(self, tour, changed: list[int]) -> list[tuple]:
+        """Cache keys of the current tour's segments that ``tour`` does not keep."""
+        new_keys = {self._key_at(tour, j) for j in range(self.n - 1)} if changed else set()
+        cur = self.current.tour
+        out = []
+        for j in range(self.n - 1):
+            key = self._key_at(cur, j)
+            if key in new_keys or (self.mirror and key[0] == MID
+                                   and (MID, key[1][::-1]) in new_keys):
+                continue
+            out.append(self._seg_key(j, key))
+        return out
+
+    def windows(self, tour, changed: list[int]) -> list[tuple[int, int]]:
+        """Segment ranges ``[j0, j1)`` of ``tour`` to solve again: changed segments with
+        ``margin`` on each side, merged."""
+        m, last = self.margin, self.n - 1
+        out: list[list[int]] = []
+        for j in changed:
+            a, b = max(0, j - m), min(last, j + m + 1)
+            if out and a <= out[-1][1]:
+                out[-1][1] = max(out[-1][1], b)
+            else:
+                out.append([a, b])
+        return [(a, b) for a, b in out]
+
+    def _window_values(self, tours) -> np.ndarray:
+        cur = self.current
+        out = np.full(len(tours), np.inf)
+        if not np.isfinite(cur.duration) or cur.a_node is None:
+            return self.evaluator.evaluate(tours)
+        plans, items, full = [], [], []
+        n = self.n
+        for i, t in enumerate(tours):
+            ch = self.changed(t)
+            if not ch:
+                out[i] = cur.duration
+                plans.append(None)
+                continue
+            wins = self.windows(t, ch)
+            if sum(b - a for a, b in wins) > self.max_window:
+                full.append(i)
+                plans.append(None)
+                continue
+            kept = np.ones(n - 1, bool)
+            start = len(items)
+            for a, b in wins:
+                kept[a:b] = False
+                kinds = [FIRST if j == 0 else LAST if j == n - 2 else MID for j in range(a, b)]
+                tups = [self._key_at(t, j)[1] for j in range(a, b)]
+                a0 = None if a == 0 else cur.a_node[t[a]]
+                a1 = None if b == n - 1 else cur.a_node[t[b]]
+                items.append((tuple(kinds), tuple(tups), self.count, a0, a1, self.h))
+            # the kept segments are segments of the current tour: their times add up
+            kept_time = sum(cur.seg_time[cur.keys[self._key_at(t, j)]]
+                            for j in np.flatnonzero(kept))
+            plans.append((start, len(items), kept_time))
+        if items:
+            t0 = time.perf_counter()
+            vals = self.evaluator.executor.map(solve_window, items)
+            self.solve_time += time.perf_counter() - t0
+            self.n_window_solves += len(items)
+            for i, p in enumerate(plans):
+                if p is not None:
+                    start, stop, kept_time = p
+                    out[i] = kept_time + float(sum(vals[start:stop]))
+        if full:
+            out[full] = self.evaluator.evaluate([tours[i] for i in full])
+        return out
+
+    def stats(self) -> dict:
+        return {"incremental": self.mode, "incremental_reason": self.reason,
+                "move_values": self.n_moves, "segment_solves": self.n_segment_solves,
+                "window_solves": self.n_window_solves, "full_solves": self.n_full,
+                "incremental_solve_time": self.solve_time}
+
+
+__all__ = ["Current", "Incremental", "MODES", "incremental_mode", "segment_keys",
+           "solve_profile", "solve_window", "window_path"]
