@@ -175,3 +175,45 @@ def random_planar_example(n: int, seed: int = 0, knot_speed=None, elbow=+1,
     return TraversalProblem(robot=robot, points=Q, torque_limit=torque_limit,
                             knot_speed=knot_speed, task_points=task,
                             configurations=configurations)
+
+
+def random_six_axis_holes(n: int, seed: int = 0, spacing: float = 0.02) -> np.ndarray:
+    """``n`` drill holes (m), shape (n, 3), uniform on the example's plate (x 0.36..0.60 m,
+    y -0.25..0.27 m, z = 0.10 m, where :func:`six_axis_example`'s holes are), at least
+    ``spacing`` apart; seeded."""
+    from ._validate import as_int
+
+    n = as_int("n", n, minimum=2)
+    rng = np.random.default_rng(as_int("seed", seed, minimum=0))
+    pts: list = []
+    tries = 0
+    while len(pts) < n:
+        tries += 1
+        if tries > 1000 * n:
+            raise ProblemError(f"n: {n} holes {spacing} m apart do not fit on the plate")
+        p = np.array([rng.uniform(0.36, 0.60), rng.uniform(-0.25, 0.27), 0.10])
+        if all(np.linalg.norm(p - x) >= spacing for x in pts):
+            pts.append(p)
+    return np.array(pts)
+
+
+def random_six_axis_example(n: int = 50, seed: int = 0, configurations: str = "closest",
+                            tool_speed_limit: float | None = SIX_AXIS_TOOL_SPEED,
+                            robot: Robot | None = None) -> TraversalProblem:
+    """The six-axis arm of :func:`six_axis_example` drilling ``n`` random holes
+    (:func:`random_six_axis_holes`), drill pointing down, rest to rest.
+
+    ``configurations``: ``"closest"`` (each hole's IK solution closest to
+    :data:`SIX_AXIS_REFERENCE`) or ``"all"`` (every IK branch within the joint limits, as
+    ``configurations``, for a search that picks one per hole).
+    """
+    robot = six_axis_robot() if robot is None else robot
+    holes = random_six_axis_holes(n, seed)
+    configs = task_configurations(robot, holes, SIX_AXIS_ORIENTATION,
+                                  reference=SIX_AXIS_REFERENCE, rng=np.random.default_rng(seed))
+    points = select_configurations(configs, SIX_AXIS_REFERENCE)
+    if configurations not in ("closest", "all"):
+        raise ProblemError(f"configurations: must be 'closest' or 'all', got {configurations!r}")
+    return TraversalProblem(robot=robot, points=points, tool_speed_limit=tool_speed_limit,
+                            task_points=holes,
+                            configurations=configs if configurations == "all" else None)

@@ -19,10 +19,13 @@ Two modes, chosen by :func:`incremental_mode`:
     each side, form *windows*; each window is solved as one program whose end values of ``a``
     are those of the current optimal profile at the same knots (the tour's own boundary
     speeds where a window reaches the start or the end). The current profile outside the
-    windows and the windows' optima together form a feasible profile of the new tour, so the
-    value returned, ``T_cur - (removed segment times) + (window times)``, is an *upper
-    bound* on the new ``T``: an improving value proves an improvement. It is then confirmed
-    (and the profile renewed) by one full solve (:meth:`Incremental.accept`).
+    windows and a feasible profile of each window together form a feasible profile of the
+    new tour, so the value returned, (kept segment times) + (window times), is an *upper
+    bound* on the new ``T``: an improving value proves an improvement. Windows are timed by
+    batched reachability analysis (``window_solver="reach"``, :mod:`toptour.tour.reach`: a
+    feasible greedy profile, many windows per vectorized sweep) or by the inner solver
+    (``"inner"``: each window's optimum, certified). The best move is then confirmed (and the
+    profile renewed) by one full solve (:meth:`Incremental.accept`).
 
 Both need the Hermite path, an exact inner method (``entry.exact``) and a scheme whose rows
 each live on one interval of one segment (``SEPARABLE_SCHEMES``); otherwise the mode is
@@ -54,10 +57,14 @@ from .exact.segments import (
     segment_coefficients,
     solve_segment,
 )
+from .reach import reach_times
 from .symmetry import segment_symmetry
 
 #: the modes of :class:`Incremental`
 MODES = ("segments", "window", "full")
+#: segments mode: the value (s) an infeasible segment adds to a tour's penalized sum, so that
+#: a search can move from an infeasible order towards fewer infeasible segments
+PENALTY = 1e4
 
 
 def incremental_mode(problem, inner) -> tuple[str, str]:
@@ -107,9 +114,8 @@ def window_path(q: np.ndarray, kinds, tuples) -> PiecewiseCubicPath:
     return PiecewiseCubicPath(knots=np.linspace(0.0, 1.0, m + 1), points=q[pts], coeffs=coeffs)
 
 
-def solve_window(state: WorkerState, item) -> float:
-    """Worker task: least T (s) of a window ``(kinds, tuples, count, a0, a1, h)``; inf if not
-    certified.
+def window_discretization(state: WorkerState, item):
+    """The discretization of a window ``(kinds, tuples, count, a0, a1, h)``.
 
     ``a0`` / ``a1``: ``sdot^2`` (1/s^2, full path's parameter) prescribed at the window's first
     and last knot, or None where the window reaches the tour's start / end (then the problem's
@@ -118,24 +124,47 @@ def solve_window(state: WorkerState, item) -> float:
     kinds, tuples, count, a0, a1, h = item
     problem, inner = state.problem, state.inner
     m = len(kinds)
+    path = window_path(state.nodes.q, kinds, tuples)
+    b0, b1 = problem.boundary_speed
+    timing = TimingProblem(path=path, robot=problem.robot, limits=problem.limits,
+                           boundary_speed=(b0 if a0 is None else 0.0, b1 if a1 is None else 0.0))
+    disc = timing.discretize(count * m, inner.scheme)
+    scale = (m * h) ** 2  # a_window = a_full / (m h)^2
+    val = disc.fixed_value.copy()
+    if a0 is not None:
+        val[0] = a0 / scale
+    if a1 is not None:
+        val[-1] = a1 / scale
+    return dataclasses.replace(disc, fixed_value=val)
+
+
+def solve_window(state: WorkerState, item) -> float:
+    """Worker task: least T (s) of one window (the inner solver, certified); inf if not
+    certified."""
     try:
-        path = window_path(state.nodes.q, kinds, tuples)
-        b0, b1 = problem.boundary_speed
-        timing = TimingProblem(path=path, robot=problem.robot, limits=problem.limits,
-                               boundary_speed=(b0 if a0 is None else 0.0,
-                                               b1 if a1 is None else 0.0))
-        disc = timing.discretize(count * m, inner.scheme)
-        scale = (m * h) ** 2  # a_window = a_full / (m h)^2
-        val = disc.fixed_value.copy()
-        if a0 is not None:
-            val[0] = a0 / scale
-        if a1 is not None:
-            val[-1] = a1 / scale
-        disc = dataclasses.replace(disc, fixed_value=val)
-        r = solve_discretization(disc, inner.entry, inner.option_dict)
+        disc = window_discretization(state, item)
+        r = solve_discretization(disc, state.inner.entry, state.inner.option_dict)
     except ToptourError:
         return float("inf")
     return Answer.of(r).duration
+
+
+def reach_windows(state: WorkerState, items) -> list[float]:
+    """Worker task: greedy reachability times (s) of a chunk of windows (inf where none is
+    found), an upper bound on each window's optimum (:mod:`toptour.tour.reach`)."""
+    out = [float("inf")] * len(items)
+    groups: dict = {}
+    for i, item in enumerate(items):
+        try:
+            disc = window_discretization(state, item)
+        except ToptourError:
+            continue
+        groups.setdefault(disc.n_intervals, []).append((i, disc))
+    for group in groups.values():
+        times = reach_times([d for _, d in group])
+        for (i, _), t in zip(group, times, strict=True):
+            out[i] = float(t)
+    return out
 
 
 # -- the incremental evaluator ------------------------------------------------------------------
@@ -175,13 +204,15 @@ class Incremental:
         Window mode: a move whose windows hold more segments than this is solved in full.
     """
 
-    def __init__(self, evaluator, margin: int = 1, max_window: int = 24):
+    def __init__(self, evaluator, margin: int = 1, max_window: int = 24,
+                 window_solver: str = "reach"):
         self.evaluator = evaluator
         self.problem = evaluator.problem
         self.inner = evaluator.inner
         self.nodes = evaluator.nodes
         self.mode, self.reason = incremental_mode(self.problem, self.inner)
         self.margin = int(margin)
+        self.window_solver = window_solver
         self.max_window = int(max_window)
         n = self.problem.n_points
         self.n = n
@@ -229,11 +260,21 @@ class Incremental:
         for k, a in zip(todo, answers, strict=True):
             self.segment_cache[k] = float(Answer(*a).duration)
 
+    def _seg(self, key) -> float:
+        v = self.segment_cache[key]
+        return v if np.isfinite(v) else PENALTY
+
     def segment_sum(self, tour) -> float:
-        """Segments mode: the sum of the tour's segment times (s) = its T."""
+        """Segments mode: the sum of the tour's segment times (s) = its T; each infeasible
+        segment counts :data:`PENALTY` (so the sum is >= PENALTY for an infeasible tour)."""
         keys = [self._seg_key(j, k) for j, k in enumerate(segment_keys(tour))]
         self._solve_segments(keys)
-        return float(sum(self.segment_cache[k] for k in keys))
+        return float(sum(self._seg(k) for k in keys))
+
+    @staticmethod
+    def true_value(value: float) -> float:
+        """T (s) of a value: inf for a penalized (infeasible) sum."""
+        return float(value) if value < PENALTY else float("inf")
 
     # -- the current tour ----------------------------------------------------------------
     def _index(self, tour) -> dict:
@@ -300,7 +341,8 @@ class Incremental:
 
     def values(self, tours) -> np.ndarray:
         """T (s) of each tour: exact (segments mode, full mode) or an upper bound (window
-        mode; inf when a window is infeasible with the current knot speeds)."""
+        mode; inf when a window is infeasible with the current knot speeds). Segments mode:
+        infeasible segments count :data:`PENALTY` each (see :meth:`true_value`)."""
         tours = [tuple(int(v) for v in t) for t in tours]
         if self.mode == "full" or self.current is None:
             return self.evaluator.evaluate(tours)
@@ -325,8 +367,8 @@ class Incremental:
         self._solve_segments(wanted)
         out = np.empty(len(tours))
         for i, (new, old) in enumerate(plans):
-            out[i] = cur.duration + sum(self.segment_cache[k] for k in new) - sum(
-                self.segment_cache[k] for k in old)
+            out[i] = cur.duration + sum(self._seg(k) for k in new) - sum(
+                self._seg(k) for k in old)
         return out
 
     def _key_at(self, tour, j: int) -> tuple:
@@ -396,7 +438,7 @@ class Incremental:
             plans.append((start, len(items), kept_time))
         if items:
             t0 = time.perf_counter()
-            vals = self.evaluator.executor.map(solve_window, items)
+            vals = self._solve_windows(items)
             self.solve_time += time.perf_counter() - t0
             self.n_window_solves += len(items)
             for i, p in enumerate(plans):
@@ -405,6 +447,18 @@ class Incremental:
                     out[i] = kept_time + float(sum(vals[start:stop]))
         if full:
             out[full] = self.evaluator.evaluate([tours[i] for i in full])
+        return out
+
+    def _solve_windows(self, items) -> list[float]:
+        ex = self.evaluator.executor
+        if self.window_solver != "reach":
+            return ex.map(solve_window, items)
+        n_chunks = max(1, min(len(items) // 8, 2 * ex.workers))
+        size = -(-len(items) // n_chunks)
+        chunks = [items[i:i + size] for i in range(0, len(items), size)]
+        out = []
+        for part in ex.map(reach_windows, chunks, chunks_per_worker=1):
+            out.extend(part)
         return out
 
     def stats(self) -> dict:

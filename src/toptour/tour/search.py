@@ -102,6 +102,13 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int | 
                                   budget=budget)
     try:
         out = searcher.run(ctx, opts)
+        if out.lower_bound is None and out.tour is not None:  # the cheap bounds that apply
+            from .bounds import lower_bound
+
+            out.lower_bound, binfo = lower_bound(evaluator, max_tuple_solves=2500)
+            out.extra = {**out.extra, **binfo}
+            if out.lower_bound is not None and np.isfinite(out.best) and out.best > 0:
+                out.gap = max(0.0, (out.best - out.lower_bound) / out.best)
     finally:
         bar.close()
         evaluator.executor.close()

@@ -100,8 +100,12 @@ def exact_search(evaluator, budget, progress=None, gap_tol: float = 1e-6, batch:
     check_exact(problem, evaluator.inner, max_dp_bytes, nodes.n_nodes)
     free = problem.knot_speed is None
     t0 = time.perf_counter()
-    tables = build_tables(evaluator, free_knots=free, progress=progress)
+    tables = build_tables(evaluator, free_knots=free, progress=progress, budget=budget)
     t1 = time.perf_counter()
+    if tables is None:  # the time limit ran out while the segment tables were solved
+        return {"tour": None, "best": float("inf"), "proven": False, "gap": None,
+                "history": [], "extra": {"segment_time": t1 - t0,
+                                         "stopped": "time limit while solving segments"}}
     groups = nodes.point
     H = completion_table(tables, groups)
     bound, tour = best_order(tables, H, groups)

@@ -45,11 +45,18 @@ class SegmentTables:
         return float(total)
 
 
-def build_tables(evaluator, free_knots: bool, progress=None) -> SegmentTables:
+#: segment programs solved between two checks of the budget
+BUDGET_CHUNK = 2000
+
+
+def build_tables(evaluator, free_knots: bool, progress=None, budget=None):
     """Solve every segment program the orders of the evaluator's problem can need.
 
     With segment mirror symmetry (:func:`~toptour.tour.cache.segment_symmetry`), a segment
-    and its mirror image with swapped speeds are solved once.
+    and its mirror image with swapped speeds are solved once. With a ``budget``
+    (:class:`~toptour.tour.searchers.base.Budget`) the solves run in chunks of
+    :data:`BUDGET_CHUNK` and the budget's time is checked between them: None when it runs
+    out before the tables are complete.
     """
     problem = evaluator.problem
     inner = evaluator.inner
@@ -78,7 +85,18 @@ def build_tables(evaluator, free_knots: bool, progress=None) -> SegmentTables:
         done[0] = n_done
 
     t0 = time.perf_counter()
-    answers = evaluator.executor.map(solve_segment, items, chunks_per_worker=16, on_chunk=tick)
+    if budget is None:
+        answers = evaluator.executor.map(solve_segment, items, chunks_per_worker=16,
+                                         on_chunk=tick)
+    else:
+        answers = []
+        for c0 in range(0, len(items), BUDGET_CHUNK):
+            if budget.time_up():
+                return None
+            part = evaluator.executor.map(solve_segment, items[c0:c0 + BUDGET_CHUNK],
+                                          chunks_per_worker=4)
+            answers.extend(part)
+            tick(len(answers))
     solve_time = time.perf_counter() - t0
     reasons: dict[str, int] = {}
     n_inf = 0

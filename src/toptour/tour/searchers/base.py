@@ -70,6 +70,14 @@ class Budget:
     def elapsed(self) -> float:
         return time.perf_counter() - self.t0
 
+    def time_up(self) -> bool:
+        """True once the time limit is reached (work that is not order evaluations, such as
+        segment tables, checks this)."""
+        if self.time_limit is not None and self.elapsed() >= self.time_limit:
+            self.stopped_by = "time_limit"
+            return True
+        return False
+
     def exhausted(self) -> bool:
         """True once the time or the evaluations are used up (and remembers which)."""
         if self.max_evaluations is not None and \

@@ -67,6 +67,19 @@ class GaOptions(BudgetOptions):
                                f"{self.config_rate!r}")
 
 
+def _evaluate(evaluator, pop, budget, chunk: int = 8) -> np.ndarray:
+    """T of a population, in chunks with the time limit checked between them (orders not
+    reached before it count as inf; the generation is then the last)."""
+    if budget is None or budget.time_limit is None:
+        return evaluator.evaluate(pop)
+    T = np.full(len(pop), np.inf)
+    for c in range(0, len(pop), chunk):
+        if c and budget.time_up():
+            break
+        T[c:c + chunk] = evaluator.evaluate(pop[c:c + chunk])
+    return T
+
+
 def run_ga(evaluator, rng: np.random.Generator, options: GaOptions = GaOptions(),
            progress=None, initial=None, budget=None) -> Outcome:
     """Run the GA on ``evaluator``; returns the best tour, its T, the history and details.
@@ -92,7 +105,7 @@ def run_ga(evaluator, rng: np.random.Generator, options: GaOptions = GaOptions()
     if progress is not None:
         progress.stage("GA generation", total=max_gen, unit="gen")
     for gen in range(1, max_gen + 1):
-        T = evaluator.evaluate(pop)
+        T = _evaluate(evaluator, pop, budget)
         i = int(np.argmin(T))
         if T[i] < best:
             best, best_tour, best_gen = float(T[i]), tuple(pop[i].tolist()), gen

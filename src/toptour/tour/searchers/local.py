@@ -109,7 +109,8 @@ def start_tour(ctx, options) -> tuple[tuple, dict]:
         if options.start_configs is not None:
             ctx.problem.config_points(options.start_configs)  # validates
         return ctx.nodes.tour(order, options.start_configs), {"start": "given"}
-    tour, info = surrogate_tour(ctx.evaluator, options.surrogate, progress=ctx.progress)
+    tour, info = surrogate_tour(ctx.evaluator, options.surrogate, progress=ctx.progress,
+                                budget=ctx.budget)
     info["start"] = f"surrogate ({options.surrogate})"
     return tour, info
 

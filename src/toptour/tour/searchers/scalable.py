@@ -54,6 +54,9 @@ class ScalableOptions(BudgetOptions):
         Longest block (points) a block move takes (0: segment reversals only).
     margin : int
         Rest to rest: segments added on each side of a move's changed ones in its window.
+    window_solver : {"reach", "inner"}
+        Rest to rest: how windows are timed: batched reachability analysis (a feasible
+        profile, fast) or the inner solver (each window's optimum).
     kicks : bool
         Iterated local search with random local kicks while time is left (needs
         ``time_limit`` or ``max_evaluations``; without a budget the search stops at the local
@@ -65,15 +68,17 @@ class ScalableOptions(BudgetOptions):
     start: object = None
     start_configs: object = None
     surrogate: str = "joint"
-    neighbours: int = 6
+    neighbours: int = 5
     blocks: int = 3
-    margin: int = 1
+    margin: int = 0
+    window_solver: str = "reach"
     kicks: bool = True
     bound: bool = True
 
     def __post_init__(self):
         super().__post_init__()
         as_choice("surrogate", self.surrogate, ("joint", "tool"))
+        as_choice("window_solver", self.window_solver, ("reach", "inner"))
         as_int("neighbours", self.neighbours, minimum=1)
         as_int("blocks", self.blocks, minimum=0)
         as_int("margin", self.margin, minimum=0)
@@ -235,7 +240,7 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     t0 = time.perf_counter()
     start, info = start_tour(ctx, options)
     t_start = time.perf_counter() - t0
-    inc = Incremental(ev, margin=options.margin)
+    inc = Incremental(ev, margin=options.margin, window_solver=options.window_solver)
     cur_T = inc.set_current(start)
     cur = tuple(start)
     history = [{"stage": "start", "evaluations": ev.n_evaluations, "best": cur_T}]
@@ -255,7 +260,10 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     can_kick = options.kicks and (budget.time_limit is not None
                                   or budget.max_evaluations is not None)
     n = len(cur)
-    while can_kick and at_opt and n >= 8 and not budget.exhausted():
+    def closed():
+        return bound_value is not None and best_T <= bound_value * (1 + 1e-7)
+
+    while can_kick and at_opt and n >= 8 and not budget.exhausted() and not closed():
         n_kicks += 1
         k = kick(best, ctx.rng)
         ch = [p for p in range(n) if k[p] != best[p]]
@@ -271,6 +279,8 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
                             "moves": inc.n_moves, "best": best_T})
         at_opt = True
         inc.set_current(best, best_T if inc.mode != "window" else None)
+    if inc.mode == "segments":
+        best_T = inc.true_value(best_T)
     if not np.isfinite(best_T):
         best_T = float(ev.evaluate([best])[0])
     gap = None
@@ -279,8 +289,9 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     extra = {**info, **inc.stats(), **bound_info, "start_time": t_start,
              "local_optimum": bool(at_opt) if n_kicks == 0 else None, "kicks": n_kicks,
              "kicks_kept": kept, "neighbours": int(nbrs.shape[1])}
-    return Outcome(tour=best, best=best_T, gap=gap, lower_bound=bound_value, history=history,
-                   extra=extra)
+    proven = bool(np.isfinite(best_T) and closed())
+    return Outcome(tour=best, best=best_T, proven=proven, gap=0.0 if proven else gap,
+                   lower_bound=bound_value, history=history, extra=extra)
 
 
 register(Searcher(
@@ -295,7 +306,7 @@ class AutoOptions(BudgetOptions):
     else ``scalable`` (with ``neighbours``)."""
 
     exact_max: int = 12
-    neighbours: int = 6
+    neighbours: int = 5
 
     def __post_init__(self):
         super().__post_init__()

@@ -35,7 +35,8 @@ COSTS = ("joint", "tool", "segment")
 _SCALE = 10**6
 
 
-def cost_matrix(evaluator, kind: str = "joint", progress=None) -> tuple[np.ndarray, dict]:
+def cost_matrix(evaluator, kind: str = "joint", progress=None,
+                budget=None) -> tuple[np.ndarray, dict]:
     """Pairwise surrogate costs between nodes, shape (M, M); inf between nodes of one point."""
     nodes = evaluator.nodes
     problem = evaluator.problem
@@ -50,7 +51,10 @@ def cost_matrix(evaluator, kind: str = "joint", progress=None) -> tuple[np.ndarr
 
         check_exact(problem, evaluator.inner, np.inf, nodes.n_nodes)
         tables = build_tables(evaluator, free_knots=problem.knot_speed is None,
-                              progress=progress)
+                              progress=progress, budget=budget)
+        if tables is None:  # out of time: fall back on joint distance
+            info["surrogate"] = "joint (the time limit ran out while solving segments)"
+            return cost_matrix(evaluator, "joint")
         D = np.minimum(tables.first.min(axis=2), tables.last.min(axis=0))
         for m in tables.mid:
             D = np.minimum(D, m.min(axis=(0, 3)))
@@ -160,9 +164,9 @@ def choose_configs(D: np.ndarray, nodes, order) -> tuple[int, ...]:
 
 
 def surrogate_tour(evaluator, kind: str = "joint", progress=None, runs: int = 10,
-                   solver: str = "auto") -> tuple[tuple[int, ...], dict]:
+                   solver: str = "auto", budget=None) -> tuple[tuple[int, ...], dict]:
     """A tour (node sequence) minimizing the surrogate, and details (costs, solver)."""
-    D, info = cost_matrix(evaluator, kind, progress)
+    D, info = cost_matrix(evaluator, kind, progress, budget=budget)
     nodes = evaluator.nodes
     n = nodes.n_points
     if not nodes.multi:
@@ -202,7 +206,8 @@ class SurrogateOptions(BudgetOptions):
 
 
 def _run(ctx, options: SurrogateOptions) -> Outcome:
-    tour, info = surrogate_tour(ctx.evaluator, options.surrogate, progress=ctx.progress)
+    tour, info = surrogate_tour(ctx.evaluator, options.surrogate, progress=ctx.progress,
+                                budget=ctx.budget)
     info["start"] = f"surrogate ({options.surrogate})"
     T = float(ctx.evaluator.evaluate([tour])[0])
     return Outcome(tour=tour, best=T, extra=info,
