@@ -55,6 +55,8 @@ from .exact.segments import (
     _mirror,
     segment_classes,
     segment_coefficients,
+    segment_discretization,
+    segment_problem,
     solve_segment,
 )
 from .reach import reach_times
@@ -65,6 +67,10 @@ MODES = ("segments", "window", "full")
 #: segments mode: the value (s) an infeasible segment adds to a tour's penalized sum, so that
 #: a search can move from an infeasible order towards fewer infeasible segments
 PENALTY = 1e4
+#: segments mode with screening: moves whose screened value (new segments by greedy
+#: reachability, an upper bound) is within this relative amount of the current T are valued
+#: exactly
+SCREEN_RTOL = 1e-3
 
 
 def incremental_mode(problem, inner) -> tuple[str, str]:
@@ -167,6 +173,25 @@ def reach_windows(state: WorkerState, items) -> list[float]:
     return out
 
 
+def reach_segments(state: WorkerState, items) -> list[float]:
+    """Worker task: greedy reachability times (s; upper bounds) of segment programs
+    ``(kind, nodes, count, v0, v1)`` (prescribed end speeds), inf where none is found."""
+    out = [float("inf")] * len(items)
+    groups: dict = {}
+    for i, (kind, tup, count, v0, v1) in enumerate(items):
+        try:
+            c = segment_coefficients(kind, state.nodes.q[list(tup)][None])[0]
+            timing = segment_problem(state.problem, c, v0, v1)
+            disc = segment_discretization(timing, count, state.inner.scheme, v0, v1)
+        except ToptourError:
+            continue
+        groups.setdefault(disc.n_intervals, []).append((i, disc))
+    for group in groups.values():
+        for (i, _), t in zip(group, reach_times([d for _, d in group]), strict=True):
+            out[i] = float(t)
+    return out
+
+
 # -- the incremental evaluator ------------------------------------------------------------------
 def segment_keys(tour) -> list[tuple]:
     """``(kind, nodes)`` of each segment of a tour (n - 1 of them; n >= 4)."""
@@ -205,7 +230,7 @@ class Incremental:
     """
 
     def __init__(self, evaluator, margin: int = 1, max_window: int = 24,
-                 window_solver: str = "reach"):
+                 window_solver: str = "reach", screen: bool = False):
         self.evaluator = evaluator
         self.problem = evaluator.problem
         self.inner = evaluator.inner
@@ -229,6 +254,10 @@ class Incremental:
                     "the grid gives the segments different interval counts (use "
                     "intervals_per_segment)")
         self.segment_cache: dict = {}
+        #: segments mode: greedy reachability times of segments (upper bounds), for screening
+        self.reach_cache: dict = {}
+        self.screen = screen
+        self.n_reach_segments = 0
         self._profiles: dict = {}
         self.current: Current | None = None
         self.n_moves = 0  # move values computed
@@ -364,12 +393,46 @@ class Incremental:
             old = self._removed(t, ch)
             plans.append((new, old))
             wanted += new + old
-        self._solve_segments(wanted)
-        out = np.empty(len(tours))
-        for i, (new, old) in enumerate(plans):
-            out[i] = cur.duration + sum(self._seg(k) for k in new) - sum(
-                self._seg(k) for k in old)
+        if not self.screen:
+            self._solve_segments(wanted)
+            return np.array([self._plan_value(new, old) for new, old in plans])
+        # screen: greedy reachability times (upper bounds) of the unknown new segments, then
+        # the exact programs only for the moves that may improve on them
+        self._solve_segments([k for _, old in plans for k in old])
+        self._reach_segments([k for new, _ in plans for k in new])
+        approx = np.array([self._plan_value(new, old, self.reach_cache) for new, old in plans])
+        maybe = np.flatnonzero(approx < cur.duration * (1 + SCREEN_RTOL))
+        self._solve_segments([k for i in maybe for k in plans[i][0]])
+        out = approx
+        for i in maybe:
+            out[i] = self._plan_value(*plans[i])
         return out
+
+    def _plan_value(self, new, old, fallback=None) -> float:
+        def val(k):
+            if k in self.segment_cache or fallback is None:
+                return self._seg(k)
+            v = fallback[k]
+            return v if np.isfinite(v) else PENALTY
+
+        return self.current.duration + sum(val(k) for k in new) - sum(self._seg(k) for k in old)
+
+    def _reach_segments(self, wanted) -> None:
+        todo = [k for k in dict.fromkeys(wanted)
+                if k not in self.segment_cache and k not in self.reach_cache]
+        if not todo:
+            return
+        items = [(cls[0], tup, cls[1], cls[2], cls[3]) for cls, tup in todo]
+        ex = self.evaluator.executor
+        n_chunks = max(1, min(len(items) // 16, 2 * ex.workers))
+        size = -(-len(items) // n_chunks)
+        chunks = [items[i:i + size] for i in range(0, len(items), size)]
+        t0 = time.perf_counter()
+        vals = [v for part in ex.map(reach_segments, chunks, chunks_per_worker=1) for v in part]
+        self.solve_time += time.perf_counter() - t0
+        self.n_reach_segments += len(items)
+        for k, v in zip(todo, vals, strict=True):
+            self.reach_cache[k] = float(v)
 
     def _key_at(self, tour, j: int) -> tuple:
         n = self.n
@@ -464,6 +527,7 @@ class Incremental:
     def stats(self) -> dict:
         return {"incremental": self.mode, "incremental_reason": self.reason,
                 "move_values": self.n_moves, "segment_solves": self.n_segment_solves,
+                "segment_screens": self.n_reach_segments,
                 "window_solves": self.n_window_solves, "full_solves": self.n_full,
                 "incremental_solve_time": self.solve_time}
 
