@@ -165,7 +165,9 @@ def _segment_bound(evaluator, budget):
                           budget=budget)
     if tables is None:  # the budget ran out
         return None
-    H = completion_table(tables, evaluator.nodes.point)
+    H = completion_table(tables, evaluator.nodes.point, budget=budget)
+    if H is None:
+        return None
     value, _ = best_order(tables, H, evaluator.nodes.point)
     return float(value) if np.isfinite(value) else None
 

@@ -107,7 +107,11 @@ def exact_search(evaluator, budget, progress=None, gap_tol: float = 1e-6, batch:
                 "history": [], "extra": {"segment_time": t1 - t0,
                                          "stopped": "time limit while solving segments"}}
     groups = nodes.point
-    H = completion_table(tables, groups)
+    H = completion_table(tables, groups, budget=budget)
+    if H is None:
+        return {"tour": None, "best": float("inf"), "proven": False, "gap": None,
+                "history": [], "extra": {"segment_time": t1 - t0,
+                                         "stopped": "time limit in the dynamic program"}}
     bound, tour = best_order(tables, H, groups)
     t2 = time.perf_counter()
     extra = {"segment_solves": tables.n_solves, "segment_infeasible": tables.n_infeasible,

@@ -13,13 +13,13 @@ def dp_memory(n_points: int, n_nodes: int) -> int:
     return (1 << n_points) * n_nodes**3 * 8
 
 
-def completion_table(tables: SegmentTables, groups: np.ndarray) -> np.ndarray:
+def completion_table(tables: SegmentTables, groups: np.ndarray, budget=None):
     """``H[S, x, y, z]``: least sum of the remaining segments from a partial order.
 
     The partial order has visited the points in bitmask ``S`` and ends with nodes
     ``x, y, z``; its segments up to the one ending at ``y`` are counted, so ``H`` adds the
     segment from ``y`` to ``z`` and everything after it. Shape (2^n, M, M, M); entries for
-    states that cannot occur are meaningless.
+    states that cannot occur are meaningless. With a ``budget``, None once its time is up.
     """
     M = groups.size
     n = int(groups.max()) + 1
@@ -34,6 +34,8 @@ def completion_table(tables: SegmentTables, groups: np.ndarray) -> np.ndarray:
         S_all = masks[pop == k]
         acc = np.full((S_all.size, M, M, M), np.inf)
         for w in range(M):
+            if budget is not None and budget.time_up():
+                return None
             sel = (S_all & gbit[w]) == 0
             if not sel.any():
                 continue

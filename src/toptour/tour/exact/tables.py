@@ -45,8 +45,8 @@ class SegmentTables:
         return float(total)
 
 
-#: segment programs solved between two checks of the budget
-BUDGET_CHUNK = 2000
+#: segment programs solved between two checks of the budget, per worker (a few ms each)
+BUDGET_CHUNK = 200
 
 
 def build_tables(evaluator, free_knots: bool, progress=None, budget=None):
@@ -90,10 +90,11 @@ def build_tables(evaluator, free_knots: bool, progress=None, budget=None):
                                          on_chunk=tick)
     else:
         answers = []
-        for c0 in range(0, len(items), BUDGET_CHUNK):
+        step = BUDGET_CHUNK * max(1, evaluator.executor.workers)
+        for c0 in range(0, len(items), step):
             if budget.time_up():
                 return None
-            part = evaluator.executor.map(solve_segment, items[c0:c0 + BUDGET_CHUNK],
+            part = evaluator.executor.map(solve_segment, items[c0:c0 + step],
                                           chunks_per_worker=4)
             answers.extend(part)
             tick(len(answers))

@@ -46,6 +46,8 @@ def exhaustive(ctx, options=None, chunk: int = 256) -> Outcome:
                 yield t
 
     it = tours()
+    if ctx.budget.time_limit is not None:  # small batches, so the time limit is checked often
+        chunk = min(chunk, 8 * max(1, evaluator.executor.workers))
     best, best_tour = np.inf, None
     history = []
     complete = True
