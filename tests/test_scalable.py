@@ -258,6 +258,7 @@ def test_lower_bound_is_below_the_proven_optimum(knot_speed):
     lb, info = lower_bound(ev)
     assert info["bound"] == "segments"
     assert 0 < lb <= ex.duration * (1 + 1e-7)
+    assert 0 < info["bound_kinds"]["energy"] <= lb  # valid, and weaker
     ga = toptour.search(prob, method="ga", intervals_per_segment=K, workers=1, pop_size=8,
                         max_gen=3)
     assert ga.lower_bound == pytest.approx(lb)  # every search result gets the bound

@@ -18,11 +18,22 @@ problem, for every order and configuration choice):
     ``c`` is bounded from below by the Held-Karp 1-tree bound (subgradient ascent on node
     penalties), with a dummy node closing the path into a tour.
 
+``"energy"`` (the planar arm, textbook model, rest to rest, torque limits)
+    Coriolis forces do no work, so the kinetic energy ``K = qd' M qd / 2`` changes at the
+    rate ``qd' (tau - g)``; with ``|M^(-1/2) (tau - g)| <= G`` (the torque box, 0.5% slack for
+    the certificate, the largest gravity load, the least eigenvalue ``lambda`` of ``M`` over
+    every posture), the speed in the inertia metric grows at most at rate ``G`` from rest and
+    falls at most at that rate to rest, so a path of length ``L`` in that metric takes
+    ``T >= 2 sqrt(L / G)``, with ``L >= sqrt(lambda)`` times the joint-space length of the
+    order, at least the Held-Karp bound of the least open path over joint distances.
+
 There is no bound of the second kind for a robot limited by torque alone: along a path close
 to a geodesic of its inertia the arm can move arbitrarily fast, so no leg has a time bound
 that does not depend on the path's shape, i.e. on the four points of its Hermite segment; a
 bound over all 4-point segment programs costs O(n^4) of them, which is why ``"segments"``
-applies to small problems only. Such problems larger than that get no bound (``None``).
+applies to small problems only. The energy bound holds for any number of points but allows
+that arbitrarily fast motion too, so it is weak (a few per cent of T on random planar tours):
+it says little more than that T is positive.
 """
 
 from __future__ import annotations
@@ -56,6 +67,44 @@ def leg_costs(problem, nodes) -> np.ndarray | None:
             continue
         out = cost if out is None else np.maximum(out, cost)
     return out
+
+
+def energy_bound(problem, nodes, deadline=None) -> float | None:
+    """The energy bound (s) above, or None where it does not apply (see the module)."""
+    from ..model.planar import PlanarTwoLink
+
+    robot = problem.robot
+    if not isinstance(robot, PlanarTwoLink) or robot.model != "textbook" or any(
+            v != 0 for v in problem.boundary_speed):
+        return None
+    tau = None
+    for c in problem.limits.constraints:
+        if c.family == "torque":
+            tau = np.maximum(np.abs(c.lower), np.abs(c.upper))
+    if tau is None or not np.all(np.isfinite(tau)):
+        return None
+    # least eigenvalue of M over cos(q2) in [-1, 1]: a fine sampling less a Lipschitz margin
+    cq = np.linspace(-1.0, 1.0, 20001)
+    b = robot.m2 * robot.l1 * robot.l2
+    a11 = (robot.m1 + robot.m2) * robot.l1**2 + robot.m2 * robot.l2**2 + 2 * b * cq
+    a12 = robot.m2 * robot.l2**2 + b * cq
+    a22 = np.full_like(cq, robot.m2 * robot.l2**2)
+    tr, det = a11 + a22, a11 * a22 - a12**2
+    lam = 0.5 * (tr - np.sqrt(np.maximum(tr**2 - 4 * det, 0.0)))
+    lam_min = float(lam.min()) - 2.5 * b * (cq[1] - cq[0])  # |d lambda / d cos q2| <= 2.3 b
+    if lam_min <= 0:
+        return None
+    g = robot.g
+    g_max = g * np.hypot((robot.m1 + robot.m2) * robot.l1 + robot.m2 * robot.l2,
+                         robot.m2 * robot.l2)
+    G = (float(np.linalg.norm(tau * (1.0 + DENSE_TOL))) + g_max) / np.sqrt(lam_min)
+    n = nodes.n_points
+    D = np.linalg.norm(nodes.q[:, None, :] - nodes.q[None, :, :], axis=2)
+    Dp = np.full((n, n), np.inf)
+    np.minimum.at(Dp, (nodes.point[:, None], nodes.point[None, :]), D)
+    np.fill_diagonal(Dp, 0.0)
+    length = np.sqrt(lam_min) * held_karp_path(Dp, deadline=deadline)
+    return 2.0 * float(np.sqrt(length / G))
 
 
 def _mst(W: np.ndarray) -> tuple[float, np.ndarray]:
@@ -138,6 +187,10 @@ def lower_bound(evaluator, budget=None, max_tuple_solves: int = 12_000) -> tuple
         v = held_karp_path(Cp, deadline=deadline)
         info["bound_kinds"]["legs"] = v
         best = v
+    v = energy_bound(problem, nodes, deadline=deadline)
+    if v is not None:
+        info["bound_kinds"]["energy"] = v
+        best = v if best is None else max(best, v)
     # segments: the exact search's relaxation, for small problems
     M = nodes.n_nodes
     if M**4 <= max_tuple_solves * 1.0 and problem.n_points >= 4:
@@ -145,9 +198,9 @@ def lower_bound(evaluator, budget=None, max_tuple_solves: int = 12_000) -> tuple
         if v is not None:
             info["bound_kinds"]["segments"] = v
             best = v if best is None else max(best, v)
-    if best is None:
-        info["bound_note"] = ("no bound: torque limits alone give no leg a time bound, and "
-                              f"the segment bound needs O(n^4) = {M**4} segment programs")
+    if "segments" not in info["bound_kinds"]:
+        info["bound_note"] = ("torque limits alone give no leg a time bound; the segment "
+                              f"bound would need O(n^4) = {M**4} segment programs")
     info["bound"] = max(info["bound_kinds"], key=info["bound_kinds"].get) \
         if info["bound_kinds"] else None
     info["bound_time"] = time.perf_counter() - t0
@@ -172,4 +225,4 @@ def _segment_bound(evaluator, budget):
     return float(value) if np.isfinite(value) else None
 
 
-__all__ = ["held_karp_path", "leg_costs", "lower_bound"]
+__all__ = ["energy_bound", "held_karp_path", "leg_costs", "lower_bound"]
