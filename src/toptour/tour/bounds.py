@@ -108,25 +108,16 @@ def energy_bound(problem, nodes, deadline=None) -> float | None:
 
 
 def _mst(W: np.ndarray) -> tuple[float, np.ndarray]:
-    """Minimum spanning tree of a dense symmetric matrix (Prim, O(m^2)): weight and degrees."""
+    """Minimum spanning tree of a dense symmetric matrix (finite off the diagonal): weight and
+    degrees (scipy's, on the weights shifted to be positive, which changes no tree's rank)."""
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
     m = W.shape[0]
-    in_tree = np.zeros(m, bool)
-    dist = W[0].copy()
-    parent = np.zeros(m, int)
-    in_tree[0] = True
-    dist[0] = np.inf
-    deg = np.zeros(m, int)
-    total = 0.0
-    for _ in range(m - 1):
-        j = int(np.argmin(np.where(in_tree, np.inf, dist)))
-        total += float(dist[j])
-        deg[j] += 1
-        deg[parent[j]] += 1
-        in_tree[j] = True
-        closer = (W[j] < dist) & ~in_tree
-        dist[closer] = W[j][closer]
-        parent[closer] = j
-    return total, deg
+    off = ~np.eye(m, dtype=bool)
+    shift = 1.0 - float(W[off].min())
+    tree = minimum_spanning_tree(np.where(off, W + shift, 0.0)).tocoo()
+    deg = np.bincount(tree.row, minlength=m) + np.bincount(tree.col, minlength=m)
+    return float(tree.data.sum()) - (m - 1) * shift, deg
 
 
 def held_karp_path(C: np.ndarray, iterations: int = 200, deadline: float | None = None
@@ -136,6 +127,8 @@ def held_karp_path(C: np.ndarray, iterations: int = 200, deadline: float | None 
     node penalties by subgradient ascent."""
     C = np.minimum(C, C.T)
     m = C.shape[0]
+    big = C[np.isfinite(C)]
+    C = np.where(np.isfinite(C), C, (float(big.max()) if big.size else 1.0) * (m + 1) + 1.0)
     if m < 2:
         return 0.0
     if m == 2:

@@ -288,7 +288,8 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
         gap = max(0.0, (best_T - bound_value) / best_T)
     extra = {**info, **inc.stats(), **bound_info, "start_time": t_start,
              "local_optimum": bool(at_opt) if n_kicks == 0 else None, "kicks": n_kicks,
-             "kicks_kept": kept, "neighbours": int(nbrs.shape[1])}
+             "kicks_kept": kept, "neighbours": int(nbrs.shape[1]),
+             "moves_per_s": rate(inc.n_moves)}
     proven = bool(np.isfinite(best_T) and closed())
     return Outcome(tour=best, best=best_T, proven=proven, gap=0.0 if proven else gap,
                    lower_bound=bound_value, history=history, extra=extra)

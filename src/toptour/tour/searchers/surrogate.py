@@ -31,6 +31,8 @@ from ..moves import moves
 from .base import BudgetOptions, Outcome, Searcher, register
 
 COSTS = ("joint", "tool", "segment")
+#: the "segment" surrogate solves every 4-tuple of nodes: refused above this many
+MAX_SEGMENT_TUPLES = 2e6
 #: finite costs are scaled to integers up to this for LKH
 _SCALE = 10**6
 
@@ -50,6 +52,10 @@ def cost_matrix(evaluator, kind: str = "joint", progress=None,
         from ..exact import build_tables, check_exact
 
         check_exact(problem, evaluator.inner, np.inf, nodes.n_nodes)
+        if nodes.n_nodes**4 > MAX_SEGMENT_TUPLES:
+            raise ProblemError(
+                f"surrogate='segment': {nodes.n_nodes} nodes need about {nodes.n_nodes**4:.3g} "
+                f"segment programs (more than {MAX_SEGMENT_TUPLES:.0e}); use method='scalable'")
         tables = build_tables(evaluator, free_knots=problem.knot_speed is None,
                               progress=progress, budget=budget)
         if tables is None:  # out of time: fall back on joint distance
