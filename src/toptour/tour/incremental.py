@@ -159,16 +159,14 @@ def reach_windows(state: WorkerState, items) -> list[float]:
     """Worker task: greedy reachability times (s) of a chunk of windows (inf where none is
     found), an upper bound on each window's optimum (:mod:`toptour.tour.reach`)."""
     out = [float("inf")] * len(items)
-    groups: dict = {}
+    group = []
     for i, item in enumerate(items):
         try:
-            disc = window_discretization(state, item)
+            group.append((i, window_discretization(state, item)))
         except ToptourError:
             continue
-        groups.setdefault(disc.n_intervals, []).append((i, disc))
-    for group in groups.values():
-        times = reach_times([d for _, d in group])
-        for (i, _), t in zip(group, times, strict=True):
+    if group:
+        for (i, _), t in zip(group, reach_times([d for _, d in group]), strict=True):
             out[i] = float(t)
     return out
 

@@ -162,26 +162,34 @@ def _x_range(al, be, ga, vx, vy, vf, lo, hi):
 def reach_times(discs) -> np.ndarray:
     """Greedy reachability time (s) of each discretization (inf when none is found).
 
-    All must have the same interval count and half-plane layout width is padded; each has
-    its prescribed values at grid points ``fixed_index`` (the ends, for windows).
+    Each has its prescribed values at grid points ``fixed_index`` (the ends, for windows).
+    Shorter ones are padded to the longest with intervals of zero length on which
+    ``a_{k+1} = a_k`` (so their end value carries over), so that one vectorized sweep serves
+    the whole batch.
     """
     if not discs:
         return np.zeros(0)
-    N = discs[0].n_intervals
+    N = max(d.n_intervals for d in discs)
     hp = [halfplanes(d) for d in discs]
-    C = max(h[0].shape[1] for h in hp)
+    C = max(2, max(h[0].shape[1] for h in hp))
     B = len(discs)
     al, be, ga = np.zeros((B, N, C)), np.zeros((B, N, C)), np.ones((B, N, C))
+    ds = np.zeros((B, N))
+    r2 = 1.0 / np.sqrt(2.0)
     for b, (a_, b_, g_) in enumerate(hp):
-        c = a_.shape[1]
-        al[b, :, :c], be[b, :, :c], ga[b, :, :c] = a_, b_, g_
+        n_b, c = a_.shape
+        al[b, :n_b, :c], be[b, :n_b, :c], ga[b, :n_b, :c] = a_, b_, g_
+        al[b, n_b:, 0], be[b, n_b:, 0], ga[b, n_b:, 0] = r2, -r2, 0.0  # x - y <= 0
+        al[b, n_b:, 1], be[b, n_b:, 1], ga[b, n_b:, 1] = -r2, r2, 0.0  # y - x <= 0
+        ds[b, :n_b] = discs[b].grid.ds
     scale = np.array([d.scale for d in discs])
     fixed_lo = np.zeros((B, N + 1))
     fixed_hi = np.full((B, N + 1), np.inf)
     for b, d in enumerate(discs):
         v = np.asarray(d.fixed_value, float) / d.scale
-        fixed_lo[b, d.fixed_index] = v
-        fixed_hi[b, d.fixed_index] = v
+        idx = np.where(np.asarray(d.fixed_index) == d.n_intervals, N, d.fixed_index)
+        fixed_lo[b, idx] = v
+        fixed_hi[b, idx] = v
     # backward: controllable sets
     VX, VY, VF = _vertices(al, be, ga)
     K_lo, K_hi = fixed_lo.copy(), fixed_hi.copy()
@@ -221,10 +229,10 @@ def reach_times(discs) -> np.ndarray:
             continue
         r = np.sqrt(a[b] * scale[b])
         den = r[:-1] + r[1:]
-        ds = d.grid.ds
-        if np.any(den <= 0):
+        real = ds[b] > 0
+        if np.any(den[real] <= 0):
             continue
-        out[b] = float(np.sum(2 * ds / den))
+        out[b] = float(np.sum(2 * ds[b][real] / den[real]))
     return out
 
 
