@@ -153,6 +153,16 @@ def test_incremental_rest_to_rest_is_an_upper_bound(solver):
     assert fin.sum() >= 8
     assert np.all(full[fin] <= vals[fin] * (1 + 1e-6))
     assert np.median(vals[fin] / full[fin]) < 1.05
+    if solver == "reach":  # a move taken with its windows' profile: still an upper bound
+        k = int(np.argmin(vals))
+        T = inc.adopt(cands[k])
+        assert T == pytest.approx(vals[k], rel=1e-9) and inc.current.lazy
+        assert inc.current.seg_time.sum() == pytest.approx(T, rel=1e-12)
+        more = moved(cands[k], rng, 12)
+        v2 = inc.values(more)
+        f2 = ev.evaluate(more)
+        ok = np.isfinite(v2)
+        assert ok.any() and np.all(f2[ok] <= v2[ok] * (1 + 1e-6))
 
 
 def test_reach_windows_bound_the_inner_optimum():
@@ -175,7 +185,7 @@ def test_reach_windows_bound_the_inner_optimum():
             a1 = None if b == 9 else inc.current.a_node[c[b]]
             items.append((tuple(kinds), tuple(tups), 20, a0, a1, 1 / 9))
     state = ev.executor.state
-    fast = np.array(reach_windows(state, items))
+    fast = np.array([r[0] for r in reach_windows(state, items)])
     exact = np.array([solve_window(state, it) for it in items])
     both = np.isfinite(fast) & np.isfinite(exact)
     assert both.sum() >= 5

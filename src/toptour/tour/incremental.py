@@ -155,10 +155,12 @@ def solve_window(state: WorkerState, item) -> float:
     return Answer.of(r).duration
 
 
-def reach_windows(state: WorkerState, items) -> list[float]:
-    """Worker task: greedy reachability times (s) of a chunk of windows (inf where none is
-    found), an upper bound on each window's optimum (:mod:`toptour.tour.reach`)."""
-    out = [float("inf")] * len(items)
+def reach_windows(state: WorkerState, items) -> list:
+    """Worker task: greedy reachability of a chunk of windows (:mod:`toptour.tour.reach`):
+    per window ``(T, a at its knots, segment times)``, T (s) an upper bound on the window's
+    optimum and ``a`` in the full path's parameter (1/s^2); ``(inf, None, None)`` where none
+    is found."""
+    out: list = [(float("inf"), None, None)] * len(items)
     group = []
     for i, item in enumerate(items):
         try:
@@ -166,8 +168,19 @@ def reach_windows(state: WorkerState, items) -> list[float]:
         except ToptourError:
             continue
     if group:
-        for (i, _), t in zip(group, reach_times([d for _, d in group]), strict=True):
-            out[i] = float(t)
+        times, profs = reach_times([d for _, d in group], profiles=True)
+        for (i, d), t, a in zip(group, times, profs, strict=True):
+            if a is None:
+                continue
+            kinds, _, count, _, _, h = items[i]
+            m = len(kinds)
+            kidx = d.grid.knot_index
+            r = np.sqrt(a)
+            den = r[:-1] + r[1:]
+            with np.errstate(divide="ignore"):
+                dt = np.where(d.grid.ds > 0, 2 * d.grid.ds / den, 0.0)
+            seg = np.add.reduceat(dt, kidx[:-1])
+            out[i] = (float(t), a[kidx] * (m * h) ** 2, seg)
     return out
 
 
@@ -211,6 +224,8 @@ class Current:
     keys: dict  # segment key -> position in the tour (mirror images too, where allowed)
     seg_time: np.ndarray | None = None
     a_node: dict | None = None
+    #: window mode: the profile was adopted from windows (feasible, not re-optimized)
+    lazy: bool = False
 
 
 class Incremental:
@@ -257,6 +272,8 @@ class Incremental:
         self.screen = screen
         self.n_reach_segments = 0
         self._profiles: dict = {}
+        self._plans: dict = {}
+        self.n_adopted = 0
         self.current: Current | None = None
         self.n_moves = 0  # move values computed
         self.n_segment_solves = 0
@@ -496,24 +513,55 @@ class Incremental:
             # the kept segments are segments of the current tour: their times add up
             kept_time = sum(cur.seg_time[cur.keys[self._key_at(t, j)]]
                             for j in np.flatnonzero(kept))
-            plans.append((start, len(items), kept_time))
+            plans.append((start, len(items), kept_time, wins))
+        self._plans = {}
         if items:
             t0 = time.perf_counter()
-            vals = self._solve_windows(items)
+            res = self._solve_windows(items)
             self.solve_time += time.perf_counter() - t0
             self.n_window_solves += len(items)
             for i, p in enumerate(plans):
                 if p is not None:
-                    start, stop, kept_time = p
-                    out[i] = kept_time + float(sum(vals[start:stop]))
+                    start, stop, kept_time, wins = p
+                    out[i] = kept_time + float(sum(r[0] for r in res[start:stop]))
+                    if np.isfinite(out[i]) and res[start][1] is not None:
+                        self._plans[tours[i]] = (float(out[i]), wins, res[start:stop])
         if full:
             out[full] = self.evaluator.evaluate([tours[i] for i in full])
         return out
 
-    def _solve_windows(self, items) -> list[float]:
+    def adopt(self, tour) -> float:
+        """Window mode: make ``tour`` current without a full solve, with the profile its value
+        was built from (the current profile outside its windows, the windows' own inside):
+        feasible, so its T (returned) is an upper bound on the tour's optimum. Only for a tour
+        of the last :meth:`values` batch whose windows were timed by reachability; otherwise
+        a full solve (:meth:`accept`)."""
+        tour = tuple(int(v) for v in tour)
+        plan = self._plans.get(tour)
+        if self.mode != "window" or plan is None:
+            return self.accept(tour)
+        value, wins, res = plan
+        cur = self.current
+        n = self.n
+        seg = np.empty(n - 1)
+        inside = np.zeros(n - 1, bool)
+        a_node = dict(cur.a_node)
+        for (a, b), (_, knot_a, seg_t) in zip(wins, res, strict=True):
+            inside[a:b] = True
+            seg[a:b] = seg_t
+            for p in range(a + 1, b):
+                a_node[tour[p]] = float(knot_a[p - a])
+        for j in np.flatnonzero(~inside):
+            seg[j] = cur.seg_time[cur.keys[self._key_at(tour, j)]]
+        self.current = Current(tour, float(seg.sum()), self._index(tour), seg, a_node)
+        self.current.lazy = True
+        self.n_adopted += 1
+        return self.current.duration
+
+    def _solve_windows(self, items) -> list:
         ex = self.evaluator.executor
         if self.window_solver != "reach":
-            return ex.map(solve_window, items)
+            return [(t, None, None) for t in ex.map(solve_window, items)]
         n_chunks = max(1, min(len(items) // 8, 2 * ex.workers))
         size = -(-len(items) // n_chunks)
         chunks = [items[i:i + size] for i in range(0, len(items), size)]
@@ -527,6 +575,7 @@ class Incremental:
                 "move_values": self.n_moves, "segment_solves": self.n_segment_solves,
                 "segment_screens": self.n_reach_segments,
                 "window_solves": self.n_window_solves, "full_solves": self.n_full,
+                "moves_adopted": self.n_adopted,
                 "incremental_solve_time": self.solve_time}
 
 

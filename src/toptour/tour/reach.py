@@ -159,16 +159,17 @@ def _x_range(al, be, ga, vx, vy, vf, lo, hi):
     return np.maximum(xmin, 0.0), xmax
 
 
-def reach_times(discs) -> np.ndarray:
+def reach_times(discs, profiles: bool = False):
     """Greedy reachability time (s) of each discretization (inf when none is found).
 
     Each has its prescribed values at grid points ``fixed_index`` (the ends, for windows).
     Shorter ones are padded to the longest with intervals of zero length on which
     ``a_{k+1} = a_k`` (so their end value carries over), so that one vectorized sweep serves
-    the whole batch.
+    the whole batch. With ``profiles``, also each one's ``a`` at its grid points (1/s^2, its
+    own parameter; None where none is found): ``(times, list of arrays)``.
     """
     if not discs:
-        return np.zeros(0)
+        return (np.zeros(0), []) if profiles else np.zeros(0)
     N = max(d.n_intervals for d in discs)
     hp = [halfplanes(d) for d in discs]
     C = max(2, max(h[0].shape[1] for h in hp))
@@ -224,6 +225,7 @@ def reach_times(discs) -> np.ndarray:
     tol = TOL * (1.0 + np.abs(al * x) + np.abs(be * y) + np.abs(ga))
     alive &= (viol <= tol).all(axis=(1, 2))
     out = np.full(B, np.inf)
+    prof: list = [None] * B
     for b, d in enumerate(discs):
         if not alive[b] or d.infeasible:
             continue
@@ -233,7 +235,9 @@ def reach_times(discs) -> np.ndarray:
         if np.any(den[real] <= 0):
             continue
         out[b] = float(np.sum(2 * ds[b][real] / den[real]))
-    return out
+        if profiles:
+            prof[b] = a[b, :d.n_intervals + 1] * scale[b]
+    return (out, prof) if profiles else out
 
 
 __all__ = ["TOL", "halfplanes", "reach_times"]

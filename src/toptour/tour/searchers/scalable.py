@@ -57,6 +57,11 @@ class ScalableOptions(BudgetOptions):
     window_solver : {"reach", "inner"}
         Rest to rest: how windows are timed: batched reachability analysis (a feasible
         profile, fast) or the inner solver (each window's optimum).
+    refresh : int
+        Rest to rest: an improving move is taken with the profile its value was built from
+        (feasible: the current one outside the move's windows, the windows' inside); after
+        this many such moves, and at the end, the whole profile is solved again (certified
+        T, re-optimized knot speeds).
     kicks : bool
         Iterated local search with random local kicks while time is left (needs
         ``time_limit`` or ``max_evaluations``; without a budget the search stops at the local
@@ -72,6 +77,7 @@ class ScalableOptions(BudgetOptions):
     blocks: int = 3
     margin: int = 0
     window_solver: str = "reach"
+    refresh: int = 20
     kicks: bool = True
     bound: bool = True
 
@@ -82,6 +88,7 @@ class ScalableOptions(BudgetOptions):
         as_int("neighbours", self.neighbours, minimum=1)
         as_int("blocks", self.blocks, minimum=0)
         as_int("margin", self.margin, minimum=0)
+        as_int("refresh", self.refresh, minimum=1)
         for name in ("kicks", "bound"):
             if not isinstance(getattr(self, name), bool):
                 raise_bool(name, getattr(self, name))
@@ -169,6 +176,7 @@ def local_descent(inc: Incremental, cur: tuple, cur_T: float, nbrs, options, bud
     queued = set(queue)
     rate = rate or _Rate()
     finished = True
+    adopted = 0
     while queue:
         if budget.exhausted():
             finished = False
@@ -190,7 +198,11 @@ def local_descent(inc: Incremental, cur: tuple, cur_T: float, nbrs, options, bud
             if not _better(float(vals[k]), cur_T):
                 break
             new = cands[int(k)]
-            T = inc.accept(new) if inc.mode == "window" else float(vals[k])
+            if inc.mode == "window":  # adopt the windows' profile; re-solve now and then
+                T = inc.adopt(new)
+                adopted += 1
+            else:
+                T = float(vals[k])
             if _better(T, cur_T):
                 ch = [p for p in range(n) if new[p] != cur[p]]
                 cur, cur_T, taken = new, T, True
@@ -206,6 +218,9 @@ def local_descent(inc: Incremental, cur: tuple, cur_T: float, nbrs, options, bud
                 if pa not in queued:
                     queue.append(pa)
                     queued.add(pa)
+                if adopted >= options.refresh:  # re-optimize the whole profile
+                    cur_T = _refresh(inc, cur, cur_T)
+                    adopted = 0
                 if history is not None:
                     history.append({"stage": stage, "evaluations":
                                     inc.evaluator.n_evaluations, "moves": inc.n_moves,
@@ -217,7 +232,15 @@ def local_descent(inc: Incremental, cur: tuple, cur_T: float, nbrs, options, bud
             if bound is not None:
                 fields["bound"] = bound
             progress.update(1 if taken else 0, best=cur_T, **fields)
+    if inc.current is not None and inc.current.lazy:  # end on a certified, optimal profile
+        cur_T = _refresh(inc, cur, cur_T)
     return cur, cur_T, finished
+
+
+def _refresh(inc, cur, cur_T) -> float:
+    """Solve the current tour in full (its certified T, knot speeds re-optimized)."""
+    T = inc.set_current(cur)
+    return T if np.isfinite(T) else cur_T
 
 
 def kick(tour: tuple, rng: np.random.Generator, span: int = 8) -> tuple:
@@ -267,7 +290,12 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
         n_kicks += 1
         k = kick(best, ctx.rng)
         ch = [p for p in range(n) if k[p] != best[p]]
-        T = inc.set_current(k)
+        if inc.mode == "window":  # value the kick as a move of best, adopt its profile
+            v = float(inc.values([k])[0])
+            T = inc.adopt(k) if np.isfinite(v) else inc.set_current(k)
+        else:
+            T = float(inc.values([k])[0]) if inc.mode == "segments" else inc.set_current(k)
+            inc.set_current(k, T)
         pts = ctx.nodes.point[list(k[max(ch[0] - 1, 0):ch[-1] + 2])].tolist()
         k2, T2, at_opt = local_descent(inc, k, T, nbrs, options, budget, progress,
                                        queue=pts, bound=bound_value, rate=rate,
