@@ -184,7 +184,10 @@ def scale_one(case: str, time_limit: float, method: str, workers: int) -> dict:
     moves = ex.get("move_values", 0)
     return {"case": case, "method": method, "time_limit": time_limit, "T": res.duration,
             "status": res.status, "lower_bound": res.lower_bound, "gap": res.gap,
-            "bound": ex.get("bound"), "start_T": res.history[0]["best"] if res.history else None,
+            "bound": ex.get("bound"),
+            # the start's T; with knot speeds an infeasible start is a penalized sum (>= 1e4)
+            "start_T": (res.history[0]["best"] if res.history[0]["best"] < 1e4 else float("inf"))
+            if res.history else None,
             "moves": moves, "moves_per_s": moves / wall, "full_solves": res.n_distinct,
             "wall": wall, "incremental": ex.get("incremental"), "n_points": prob.n_points,
             "n_nodes": int(sum(prob.n_configurations)),

@@ -10,11 +10,13 @@ neighbour lists, don't-look bits and incremental move values; ``auto`` picks by 
    several configurations per point also every other configuration of ``a``. All of a
    point's moves are valued together (in parallel) by :class:`~toptour.tour.incremental.
    Incremental`: exactly from segment programs when the knot speeds are prescribed, as an
-   upper bound from windows around the move otherwise. The best improving move is taken
-   (rest to rest after a full solve confirms it: a window value is an upper bound, so the
-   full solve can only be better) and the points at its ends go back to the queue; a point
-   without an improving move leaves it. The search ends when the queue is empty (a local
-   optimum of this neighbourhood) or at the budget.
+   upper bound from windows around the move otherwise. The best improving move is taken and
+   the points at its ends go back to the queue; a point without an improving move leaves it.
+   Rest to rest the move is taken with the profile its value was built from (feasible, so
+   its T is an upper bound: an improvement is proven without a full solve), and the whole
+   profile is solved again every ``refresh`` taken moves and at the end (the certified T,
+   knot speeds re-optimized; it can only be lower). The search ends when the queue is empty
+   (a local optimum of this neighbourhood) or at the budget.
 3. **Kicks** (iterated local search, optional): while time is left, a random double-bridge
    style change of a few points near each other, local search around it, kept if better.
 4. **Lower bound** (:mod:`toptour.tour.bounds`), reported with the gap.
