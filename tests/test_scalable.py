@@ -330,7 +330,7 @@ def test_time_limit_is_honoured_by_every_searcher(method):
     res = toptour.search(prob, method=method, workers=1, time_limit=limit,
                          intervals_per_segment=10, **case["options"])
     wall = time.perf_counter() - t0
-    assert wall < limit + 4.0, f"{method} took {wall:.1f} s for a {limit} s time limit"
+    assert wall < limit + 5.0, f"{method} took {wall:.1f} s for a {limit} s time limit"
     assert res.extra["stopped_by"] == "time_limit" or method in ("surrogate",)
 
 

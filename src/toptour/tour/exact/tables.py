@@ -46,7 +46,7 @@ class SegmentTables:
 
 
 #: segment programs solved between two checks of the budget, per worker (a few ms each)
-BUDGET_CHUNK = 200
+BUDGET_CHUNK = 100
 
 
 def build_tables(evaluator, free_knots: bool, progress=None, budget=None):

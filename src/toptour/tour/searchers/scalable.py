@@ -282,6 +282,8 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
                                        bound=bound_value, rate=rate, history=history)
     n_kicks = kept = 0
     best, best_T = cur, cur_T
+    bests = [(start, inc.true_value(history[0]["best"]) if inc.mode == "segments"
+              else history[0]["best"]), (best, best_T)]
     can_kick = options.kicks and (budget.time_limit is not None
                                   or budget.max_evaluations is not None)
     n = len(cur)
@@ -304,13 +306,27 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
                                        stage="kick")
         if _better(T2, best_T):
             best, best_T = k2, T2
+            bests.append((best, best_T))
             kept += 1
             history.append({"stage": "kick", "evaluations": ev.n_evaluations,
                             "moves": inc.n_moves, "best": best_T})
         at_opt = True
         inc.set_current(best, best_T if inc.mode != "window" else None)
+    unconfirmed = 0
     if inc.mode == "segments":
-        best_T = inc.true_value(best_T)
+        # the segment sum is T to the solver's tolerance; confirm it with the full solve,
+        # which can still fail its certificate (then the best confirmed earlier tour counts)
+        best, best_T = None, float("inf")
+        for tour, value in reversed(bests):
+            if not np.isfinite(inc.true_value(value)):
+                continue
+            T = float(ev.evaluate([tour])[0])
+            if np.isfinite(T):
+                best, best_T = tour, T
+                break
+            unconfirmed += 1
+        if best is None:
+            best = bests[-1][0]
     if not np.isfinite(best_T):
         best_T = float(ev.evaluate([best])[0])
     gap = None
@@ -319,7 +335,7 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     extra = {**info, **inc.stats(), **bound_info, "start_time": t_start,
              "local_optimum": bool(at_opt) if n_kicks == 0 else None, "kicks": n_kicks,
              "kicks_kept": kept, "neighbours": int(nbrs.shape[1]),
-             "moves_per_s": rate(inc.n_moves)}
+             "moves_per_s": rate(inc.n_moves), "unconfirmed_bests": unconfirmed}
     proven = bool(np.isfinite(best_T) and closed())
     return Outcome(tour=best, best=best_T, proven=proven, gap=0.0 if proven else gap,
                    lower_bound=bound_value, history=history, extra=extra)
