@@ -215,8 +215,10 @@ def scale_study(cases, method, workers, ref_factor, out):
                 continue
             r = json.loads(proc.stdout.strip().splitlines()[-1])
             r["label"] = label
+            r["T"] = float("inf") if r["T"] is None else r["T"]  # JSON null is inf
             pair[label] = r
-            print(f"  {case} {label} ({limit:.0f} s): T = {r['T']:.6g} s, gap "
+            print(f"  {case} {label} ({limit:.0f} s): T = {fmt(r['T'], '.6g')} s "
+                  f"({r['status']}), gap "
                   f"{fmt(r['gap'], '.3f')} ({r['bound']}), start {fmt(r['start_T'], '.5g')}, "
                   f"{r['moves_per_s']:.0f} moves/s, wall {r['wall']:.0f} s, RSS "
                   f"{r['rss_main_mib']:.0f} + {r['rss_worker_mib']:.0f} MiB", flush=True)
