@@ -85,7 +85,7 @@ def build_tables(evaluator, free_knots: bool, progress=None, budget=None):
         done[0] = n_done
 
     t0 = time.perf_counter()
-    if budget is None:
+    if budget is None or budget.time_limit is None:
         answers = evaluator.executor.map(solve_segment, items, chunks_per_worker=16,
                                          on_chunk=tick)
     else:
