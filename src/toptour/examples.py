@@ -135,3 +135,85 @@ def six_axis_example(tool_speed_limit: float | None = SIX_AXIS_TOOL_SPEED,
     points = select_configurations(configs, SIX_AXIS_REFERENCE)
     return TraversalProblem(robot=robot, points=points, tool_speed_limit=tool_speed_limit,
                             path=path, task_points=six_axis_task_points())
+
+
+def random_planar_points(n: int, seed: int = 0, r_min: float = 0.2,
+                         r_max: float = 1.8) -> np.ndarray:
+    """``n`` Cartesian points (m), shape (n, 2), uniform over the annulus ``r_min <= |p| <=
+    r_max`` around the base of the paper's arm (reach 1.8 m), from ``numpy``'s seeded
+    generator; points closer than 1 cm to an earlier one are drawn again."""
+    from ._validate import as_int
+
+    n = as_int("n", n, minimum=2)
+    rng = np.random.default_rng(as_int("seed", seed, minimum=0))
+    pts: list = []
+    while len(pts) < n:
+        r = np.sqrt(rng.uniform(r_min**2, r_max**2))
+        th = rng.uniform(0.0, 2 * np.pi)
+        p = np.array([r * np.cos(th), r * np.sin(th)])
+        if all(np.linalg.norm(p - x) >= 0.01 for x in pts):
+            pts.append(p)
+    return np.array(pts)
+
+
+def random_planar_example(n: int, seed: int = 0, knot_speed=None, elbow=+1,
+                          torque_limit: float = 140.0) -> TraversalProblem:
+    """The paper's arm (textbook model, |tau| <= 140 N·m, rest to rest) and ``n`` random
+    reachable points (:func:`random_planar_points`); ``knot_speed`` (m/s) at interior points
+    as in :func:`paper_example` (random orders are mostly infeasible at the paper's 2 m/s; 0.5
+    m/s is a sensible choice for random points); ``elbow`` +1, -1 or ``"both"``."""
+    robot = PlanarTwoLink()
+    task = random_planar_points(n, seed)
+    configurations = None
+    if isinstance(elbow, str):
+        if elbow != "both":
+            raise ProblemError(f"elbow: must be +1, -1 or 'both', got {elbow!r}")
+        configurations = planar_configurations(robot, task, elbows=(+1, -1))
+        Q = np.array([c[0] for c in configurations])
+    else:
+        Q = robot.ik_branch(task, elbow=elbow)
+    return TraversalProblem(robot=robot, points=Q, torque_limit=torque_limit,
+                            knot_speed=knot_speed, task_points=task,
+                            configurations=configurations)
+
+
+def random_six_axis_holes(n: int, seed: int = 0, spacing: float = 0.02) -> np.ndarray:
+    """``n`` drill holes (m), shape (n, 3), uniform on the example's plate (x 0.36..0.60 m,
+    y -0.25..0.27 m, z = 0.10 m, where :func:`six_axis_example`'s holes are), at least
+    ``spacing`` apart; seeded."""
+    from ._validate import as_int
+
+    n = as_int("n", n, minimum=2)
+    rng = np.random.default_rng(as_int("seed", seed, minimum=0))
+    pts: list = []
+    tries = 0
+    while len(pts) < n:
+        tries += 1
+        if tries > 1000 * n:
+            raise ProblemError(f"n: {n} holes {spacing} m apart do not fit on the plate")
+        p = np.array([rng.uniform(0.36, 0.60), rng.uniform(-0.25, 0.27), 0.10])
+        if all(np.linalg.norm(p - x) >= spacing for x in pts):
+            pts.append(p)
+    return np.array(pts)
+
+
+def random_six_axis_example(n: int = 50, seed: int = 0, configurations: str = "closest",
+                            tool_speed_limit: float | None = SIX_AXIS_TOOL_SPEED,
+                            robot: Robot | None = None) -> TraversalProblem:
+    """The six-axis arm of :func:`six_axis_example` drilling ``n`` random holes
+    (:func:`random_six_axis_holes`), drill pointing down, rest to rest.
+
+    ``configurations``: ``"closest"`` (each hole's IK solution closest to
+    :data:`SIX_AXIS_REFERENCE`) or ``"all"`` (every IK branch within the joint limits, as
+    ``configurations``, for a search that picks one per hole).
+    """
+    robot = six_axis_robot() if robot is None else robot
+    holes = random_six_axis_holes(n, seed)
+    configs = task_configurations(robot, holes, SIX_AXIS_ORIENTATION,
+                                  reference=SIX_AXIS_REFERENCE, rng=np.random.default_rng(seed))
+    points = select_configurations(configs, SIX_AXIS_REFERENCE)
+    if configurations not in ("closest", "all"):
+        raise ProblemError(f"configurations: must be 'closest' or 'all', got {configurations!r}")
+    return TraversalProblem(robot=robot, points=points, tool_speed_limit=tool_speed_limit,
+                            task_points=holes,
+                            configurations=configs if configurations == "all" else None)

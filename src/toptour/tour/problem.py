@@ -12,6 +12,7 @@ from ..constraints.third_order import JerkLimit, TorqueRateLimit
 from ..errors import ProblemError
 from ..model.path import PATH_KINDS, make_path
 from ..model.robot import Robot
+from ..topp.grid import resolve_n_grid
 from ..topp.registry import solve
 from ..topp.timing import TimingProblem
 
@@ -246,8 +247,9 @@ class TraversalProblem:
         when the problem has third-order limits (jerk, torque rate)."""
         return "sequential" if self.limits.of_order(3) else "convex"
 
-    def evaluate(self, order, method: str | None = None, n_grid: int = 200,
-                 scheme: str | None = None, *, configs=None, shape: str | None = None,
+    def evaluate(self, order, method: str | None = None, n_grid: int | None = None,
+                 scheme: str | None = None, *, configs=None,
+                 intervals_per_segment: int | None = None, shape: str | None = None,
                  shape_options: dict | None = None, **options):
         """Minimum traversal time along the path through the points in ``order``.
 
@@ -258,10 +260,15 @@ class TraversalProblem:
         method : str, optional
             An inner method (:func:`toptour.topp.names`): ``"convex"``, ``"toppra"``,
             ``"rbf"``, ``"sequential"``, ...; default :attr:`default_method`.
-        n_grid : int
-            Grid intervals N.
+        n_grid : int, optional
+            Grid intervals N in total (shared among the segments by
+            :func:`toptour.topp.grid.make_grid`).
         scheme : str, optional
             Default: the method's own ("hull" for convex, "interpolation" for toppra).
+        intervals_per_segment : int, optional
+            Grid intervals per path segment instead of a total (not both); neither given: 20
+            per segment (:func:`toptour.topp.grid.resolve_n_grid`), so the paper's 11 points
+            get N = 200.
         configs : sequence of int (n_c,), optional
             Configuration per point (see ``configurations``); default ``points``.
         shape : str, optional
@@ -280,6 +287,7 @@ class TraversalProblem:
             ``order`` and ``configs`` record what was evaluated, ``path`` the path timed.
         """
         order = check_order(order, self.n_points)
+        n_grid = resolve_n_grid(self.n_points - 1, n_grid, intervals_per_segment)
         if method is None:
             method = self.default_method
         if shape is not None:

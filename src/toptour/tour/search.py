@@ -7,8 +7,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from .._validate import as_int
 from ..errors import ProblemError
+from ..topp.grid import resolve_n_grid
 from ..topp.registry import InnerSettings
 from . import searchers
 from .evaluator import make_evaluator
@@ -27,8 +27,9 @@ def _rng(seed):
     return np.random.default_rng(int(seed)), int(seed)
 
 
-def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 200,
-           workers=None, *, scheme: str | None = None, inner: str | None = None,
+def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int | None = None,
+           workers=None, *, intervals_per_segment: int | None = None,
+           scheme: str | None = None, inner: str | None = None,
            inner_options: dict | None = None, progress=None, symmetry="auto",
            mp_context: str | None = None, cache=None, scheduler: str | None = None,
            options: dict | None = None, shape: str | None = None,
@@ -50,8 +51,13 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
         ``"exhaustive"``: every order (small n only), proven.
     seed : int or numpy.random.Generator
         Seeds every random choice; the same seed gives the same result for any ``workers``.
-    n_grid : int
-        Grid intervals N of the inner problem.
+    n_grid : int, optional
+        Grid intervals N of the inner problem in total (the older API).
+    intervals_per_segment : int, optional
+        Grid intervals per path segment instead of a total (not both). Neither given: 20 per
+        segment (:func:`toptour.topp.grid.resolve_n_grid`; N = 200 for the paper's 11 points),
+        which keeps the grid mirror-symmetric and every segment's program the same wherever
+        it sits in the order.
     workers : int, optional
         Processes evaluating in parallel (default: all cores; 1: serial, in this process).
     scheme, inner, inner_options
@@ -100,7 +106,7 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
     stage = ShapeStage.create(shape_options) if shape else None
     if shape_options and not shape:
         raise ProblemError("shape_options: given without shape='optimize'")
-    n_grid = as_int("n_grid", n_grid, minimum=1)
+    n_grid = resolve_n_grid(problem.n_points - 1, n_grid, intervals_per_segment)
     if inner_options is not None and not isinstance(inner_options, dict):
         raise ProblemError(f"inner_options: expected a dict, got {type(inner_options).__name__}")
     inner = problem.default_method if inner is None else inner
@@ -114,6 +120,13 @@ def search(problem: TraversalProblem, method: str = "ga", seed=0, n_grid: int = 
                                   budget=budget)
     try:
         out = searcher.run(ctx, opts)
+        if out.lower_bound is None and out.tour is not None:  # the cheap bounds that apply
+            from .bounds import lower_bound
+
+            out.lower_bound, binfo = lower_bound(evaluator, max_tuple_solves=2500)
+            out.extra = {**out.extra, **binfo}
+            if out.lower_bound is not None and np.isfinite(out.best) and out.best > 0:
+                out.gap = max(0.0, (out.best - out.lower_bound) / out.best)
         shaped = None
         if stage is not None and out.tour is not None and np.isfinite(out.best):
             shaped = shape_stage(evaluator, out.tour, stage, progress=bar)
