@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,9 @@ from toptour.model.robot import Robot, as_rows
 settings.register_profile("ci", derandomize=True, database=None)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+#: test data (URDFs) shared by the test folders
+DATA_DIR = Path(__file__).resolve().parent / "data"
 
 #: the paper example as a minimal problem file (points by preset, torque limit only)
 PAPER_TOML = """[robot]

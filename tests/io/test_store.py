@@ -1,6 +1,7 @@
 import sqlite3
 
 import pytest
+from conftest import DATA_DIR
 
 from toptour import ProblemError
 from toptour.io.store import ResultStore
@@ -73,12 +74,11 @@ def test_tampered_rows_are_refused(tmp_path, column, value):
 def test_store_key_follows_the_urdf_content_not_its_name(tmp_path):
     """Editing the URDF a problem file names (a heavier link) must not reuse old rows."""
     pytest.importorskip("pinocchio")
-    from pathlib import Path
 
     from toptour.io.problem_file import load_problem
 
     urdf = tmp_path / "arm.urdf"
-    text = (Path(__file__).parent / "data" / "planar_2r.urdf").read_text()
+    text = (DATA_DIR / "planar_2r.urdf").read_text()
     urdf.write_text(text)
     problem = tmp_path / "p.toml"
     problem.write_text('[robot]\ntype = "urdf"\nfile = "arm.urdf"\ntool_frame = "tool"\n'

@@ -4,10 +4,10 @@
 from __future__ import annotations
 
 from importlib import metadata
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DATA_DIR
 
 pin = pytest.importorskip("pinocchio")
 
@@ -15,7 +15,7 @@ import toptour  # noqa: E402
 from toptour.model.ik import inverse_kinematics  # noqa: E402
 from toptour.model.urdf import UrdfRobot, example_robot_urdf  # noqa: E402
 
-PLANAR_URDF = Path(__file__).parent / "data" / "planar_2r.urdf"
+PLANAR_URDF = DATA_DIR / "planar_2r.urdf"
 
 try:
     metadata.distribution("example-robot-data")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DATA_DIR
 
 import toptour
 from toptour import PlanarTwoLink, ProblemError, SolverError, TraversalProblem, UrdfRobot
@@ -26,7 +27,7 @@ from toptour.model.ik import inverse_kinematics, select_configurations, task_con
 
 pin = pytest.importorskip("pinocchio")
 
-PLANAR_URDF = Path(__file__).parent / "data" / "planar_2r.urdf"
+PLANAR_URDF = DATA_DIR / "planar_2r.urdf"
 
 
 @pytest.fixture(scope="module")

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DoubleIntegrator
+from conftest import DATA_DIR, DoubleIntegrator
 
 import toptour
 from toptour import PlanarTwoLink, ProblemError, Robot, SolverError, TraversalProblem, UrdfRobot
@@ -25,7 +24,7 @@ from toptour.reference.casadi_dynamics import (  # noqa: E402
     register_symbolic,
 )
 
-PLANAR_URDF = Path(__file__).parent / "data" / "planar_2r.urdf"
+PLANAR_URDF = DATA_DIR / "planar_2r.urdf"
 #: the rest-to-rest order of the brief (Hermite path: 1.6679 s)
 REST_ORDER = [1, 2, 6, 7, 0, 3, 5, 8, 10, 9, 4]
 #: an order the Hermite path can time with the paper's 2 m/s at every interior point
