@@ -371,3 +371,18 @@ def test_solve_discretization_infeasible_messages(paper_knots):
         assert quick.status == "infeasible" and "Farkas" in quick.message
         return
     pytest.fail("no infeasible order found")
+
+
+def test_a_row_without_coefficients_is_no_line():
+    """Found by the property tests: a joint that does not move on an interval leaves rows
+    0 <= r there (no coefficient on either end). Such a row is implied (r >= 0) or proves
+    infeasibility (r < 0); the solver agrees with Clarabel either way, with no fallback."""
+    pts = np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 6.09427213e-119]])
+    robot = toptour.PlanarTwoLink()
+    for torque in (40.0, 140.0):  # gravity needs ~59 N·m at the first joint here
+        prob = toptour.TraversalProblem(robot, pts, torque_limit=torque, velocity_limit=1.0)
+        mine = prob.evaluate(range(3), n_grid=100, method="ipm", fallback=False)
+        ref = prob.evaluate(range(3), n_grid=100, method="clarabel")
+        assert mine.status == ref.status == ("infeasible" if torque < 59 else "optimal")
+        if ref.success:
+            assert mine.duration == pytest.approx(ref.duration, rel=1e-7)

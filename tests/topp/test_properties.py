@@ -25,7 +25,7 @@ def instances(draw):
     return pts, torque, velocity
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(instances())
 def test_convex_and_toppra_agree_or_both_infeasible(inst):
     """Same path, grid and scheme. The convex optimum is never beaten (beyond 0.1%); toppra's
@@ -45,7 +45,7 @@ def test_convex_and_toppra_agree_or_both_infeasible(inst):
         assert theirs.duration <= ours.duration * 1.03
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(instances())
 def test_sampled_trajectory_respects_limits(inst):
     pts, torque, velocity = inst
@@ -147,7 +147,7 @@ def scaled_limits(draw):
     return torque, velocity, accel, tool
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scaled_limits(), st.integers(0, 2**31 - 1))
 def test_optimal_only_when_every_limit_holds_densely(limits, seed):
     """A result is "optimal" only if the dense resampling stays within 0.5% of every limit,

@@ -8,9 +8,10 @@ exact tour search needs) instead of naming a back end.
 
 :func:`solve` runs the solver and then the certificate (:mod:`toptour.topp.certify`): a profile
 is "optimal" (exact solvers) or "feasible" (others) only once it holds every limit in the
-original units; dense-resampling failures of the "hull" scheme are mended by adding the rows at
-the failing points and solving again, grid failures by one solve at the scale of the profile
-itself; what still fails is "inaccurate", with the worst violation in the message.
+original units; dense-resampling uses above 1 + 1e-3 of the "hull" scheme are mended by adding
+the rows at those points and solving again (a profile passes up to 1 + 5e-3), grid failures by
+one solve at the scale of the profile itself; what still fails is "inaccurate", with the worst
+violation in the message.
 """
 
 from __future__ import annotations
@@ -22,11 +23,13 @@ import numpy as np
 
 from .._validate import as_choice, make_options
 from ..errors import ProblemError
-from .certify import DENSE_TOL, check, dense_rows
+from .certify import check, dense_rows
 from .result import Status
 
 #: rounds of dense rows the certificate may add before it gives up
 MAX_REFINEMENTS = 3
+#: a dense limit use above 1 + this is mended (rows added), though up to 1 + DENSE_TOL passes
+REFINE_TOL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -235,20 +238,20 @@ def solve_discretization(disc, entry: InnerSolver | str = "convex", options=None
     refinements, rescaled = 0, False
     while res.has_profile:
         cert = check(res.discretization, res.a, res.b, refinements=refinements)
-        if cert.ok:
-            return _trusted(res, entry, cert)
         if not cert.grid_ok:
             again = None if rescaled else _rescaled(res, entry, options)
             if again is None:
                 return _untrusted(res, cert)
             res, rescaled = again, True
-        elif cert.worst_dense > 1 + DENSE_TOL and refinements < MAX_REFINEMENTS:
+        elif (cert.worst_dense or 0.0) > 1 + REFINE_TOL and refinements < MAX_REFINEMENTS:
+            # mend well before the tolerance: the check points are samples, and between them
+            # the use can rise a little further
             again = _refined(res, entry, options)
             if again is None:
-                return _untrusted(res, cert)
+                return _trusted(res, entry, cert) if cert.ok else _untrusted(res, cert)
             res, refinements = again, refinements + 1
         else:
-            return _untrusted(res, cert)
+            return _trusted(res, entry, cert) if cert.ok else _untrusted(res, cert)
     return res
 
 

@@ -867,10 +867,15 @@ def _reduce_interval(a0, m, ps, qs, rs, xlo, tlo, thi, eps, un, vn, wn, idx, kee
     """
     for jj in range(m):
         j = a0 + jj
-        nrm = 1.0 / math.sqrt(ps[j] * ps[j] + qs[j] * qs[j])
+        big = max(abs(ps[j]), abs(qs[j]))
+        if big > 0.0:  # scaled first: no underflow of p^2 + q^2 for tiny coefficients
+            pb, qb = ps[j] / big, qs[j] / big
+            nrm = 1.0 / (big * math.sqrt(pb * pb + qb * qb))
+        else:  # a row 0 <= r on this interval: no line; handled below
+            nrm = 0.0
         un[jj] = ps[j] * nrm
         vn[jj] = qs[j] * nrm
-        wn[jj] = rs[j] * nrm
+        wn[jj] = rs[j] * nrm if big > 0.0 else rs[j]
     # the inner loop tries first the row closest to the origin and the rows kept so far:
     # they drop most others; then all rows
     imin = 0
@@ -882,6 +887,12 @@ def _reduce_interval(a0, m, ps, qs, rs, xlo, tlo, thi, eps, un, vn, wn, idx, kee
     for jj in range(m):
         keep[a0 + jj] = False
         pj, qj, rj = un[jj], vn[jj], wn[jj]
+        if pj == 0.0 and qj == 0.0:  # 0 <= r: implied if r >= 0, else the row that empties it
+            if rj < 0.0:
+                keep[a0 + jj] = True
+                nk += 1
+                idx[nk] = jj
+            continue
         x0, t0 = rj * pj, rj * qj  # closest point of the line to the origin
         dx, dt = -qj, pj  # unit direction
         lo, hi = -INF, INF

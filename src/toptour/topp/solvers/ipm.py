@@ -386,7 +386,10 @@ def solve_discretization(disc, options: IpmOptions = IpmOptions()):
                            disc.infeasible)
     ca = canonical_arrays(disc)
     t1 = time.perf_counter()
-    res = solve_ipm(*ca.args(), tol=options.tol, max_iter=options.max_iter)
+    try:
+        res = solve_ipm(*ca.args(), tol=options.tol, max_iter=options.max_iter)
+    except (ArithmeticError, ValueError) as exc:  # a numerical failure is a status
+        res = _fail("solver_error", f"solver error: {type(exc).__name__}: {exc}", t1)
     t2 = time.perf_counter()
     if res.status not in ("optimal", "infeasible") and options.fallback:
         fall = get("clarabel").solve_discretization(disc, get("clarabel").make_options({}))
