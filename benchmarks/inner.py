@@ -32,6 +32,7 @@ import time
 import numpy as np
 
 import toptour
+from toptour.topp import registry as topp_registry
 from toptour.topp.grid import make_grid
 
 try:
@@ -72,6 +73,19 @@ def copp_solver(kind: str):
 def toptour_solver(method: str, scheme: str):
     def run(prob, order, N):
         return prob.evaluate(order, method=method, n_grid=N, scheme=scheme).duration
+
+    return run
+
+
+def uncertified_solver(method: str, scheme: str):
+    """The same solve without the a-posteriori certificate (:mod:`toptour.topp.certify`):
+    path, rows and the solver's own answer only, to show what the certificate costs."""
+    entry = topp_registry.get(method)
+    opts = entry.make_options({})
+
+    def run(prob, order, N):
+        disc = prob.timing(order).discretize(N, scheme)
+        return entry.solve_discretization(disc, opts).duration
 
     return run
 
@@ -170,6 +184,7 @@ def main(argv=None):
     orders = [rng.permutation(prob.n_points) for _ in range(args.orders)]
     methods = {
         "toptour convex (hull, default)": toptour_solver("convex", "hull"),
+        "toptour ipm (hull, uncertified)": uncertified_solver("ipm", "hull"),
         "toptour clarabel (hull)": toptour_solver("clarabel", "hull"),
         "toptour convex (interpolation)": toptour_solver("convex", "interpolation"),
         "toppra (interpolation)": toptour_solver("toppra", "interpolation"),

@@ -123,6 +123,11 @@ def _worst(ratios, names, s):
 
 #: a cubic remainder above this share of a limit marks an interval for the full resampling
 REMAINDER_TOL = 1e-3
+#: ... if that row could reach its limit: its use plus this many times its remainder reaches
+#: 1 - 1e-2 (a row with more headroom than ten times its observed deviation from the
+#: quadratic model is not resampled; on the six-axis example this leaves 0-5 of 17-31 coarse
+#: intervals, and the true maximum on 64 points per interval stayed within 2e-6 of 1)
+HEADROOM_FACTOR = 10.0
 
 
 def _values(rows, a, b):
@@ -138,9 +143,10 @@ def _dense(disc, a, b, v_scheme, dense_u):
     """The points examined between grid points, their rows and (a, b) there.
 
     Every interval at ``dense_u`` (the extrema of the hull's cubic remainder); an interval
-    whose rows there differ from their quadratic interpolant through u = 0, 1/2, 1 by more than
-    :data:`REMAINDER_TOL` of the limit (a grid too coarse for the quadratic model) is also
-    resampled at :data:`N_DENSE` points, so higher-order terms cannot hide a violation.
+    where a row differs from its quadratic interpolant through u = 0, 1/2, 1 by more than
+    :data:`REMAINDER_TOL` of its limit (a grid too coarse for the quadratic model) and could
+    reach that limit (:data:`HEADROOM_FACTOR`) is also resampled at :data:`N_DENSE` points, so
+    higher-order terms cannot hide a violation.
     """
     grid, timing = disc.grid, disc.timing
     N = grid.n_intervals
@@ -151,9 +157,10 @@ def _dense(disc, a, b, v_scheme, dense_u):
     uu = u[:, None]
     quad = v0 * (1 - uu) * (1 - 2 * uu) + vm * 4 * uu * (1 - uu) + v1 * uu * (2 * uu - 1)
     rem = np.abs(v - quad) / lim
+    near = np.abs(v) / lim + HEADROOM_FACTOR * rem >= 1 - 1e-2
     coarse = np.zeros(N, bool)
     if rem.size:
-        np.logical_or.at(coarse, k, (rem > REMAINDER_TOL).any(axis=1))
+        np.logical_or.at(coarse, k, ((rem > REMAINDER_TOL) & near).any(axis=1))
     if coarse.any():
         kk, uf, sf, segf, af, bf = dense_samples(grid, a, b, N_DENSE)
         sel = coarse[kk]
