@@ -460,7 +460,8 @@ def build_parser() -> argparse.ArgumentParser:
     so = sub.add_parser("solve", help="search the best order; write result, trajectory, figures")
     so.add_argument("file", help="problem file (TOML)")
     so.add_argument("--method", help="search method: ga, local, ga+local, surrogate, exact, "
-                                     "exhaustive (default: the file's [search] method)")
+                                     "exhaustive, scalable, auto (default: the file's "
+                                     "[search] method)")
     so.add_argument("--seed", type=int, help="random seed (default: the file's)")
     so.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     so.add_argument("--n-grid", dest="n_grid", type=int, help="grid intervals N")
