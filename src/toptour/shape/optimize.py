@@ -210,6 +210,18 @@ class _Budget:
         return self.deadline is not None and time.perf_counter() + self.reserve > self.deadline
 
 
+def _stop_reason(done, cur, its: int, max_iter: int, budget) -> str | None:
+    """Why an optimiser loop stops before its next step ("done", "max_iter", "time_limit"),
+    or None."""
+    if done is not None and done(cur):
+        return "done"
+    if its >= max_iter:
+        return "max_iter"
+    if budget.out():
+        return "time_limit"
+    return None
+
+
 def _two_loop(g, S, Y):
     q = g.copy()
     alpha = []
@@ -250,12 +262,9 @@ def descend(fun, grad, start: Trial, *, max_iter: int, budget: _Budget, max_step
     small = 0
     its = 0
     while True:
-        if done is not None and done(cur):
-            return cur, its, "done"
-        if its >= max_iter:
-            return cur, its, "max_iter"
-        if budget.out():
-            return cur, its, "time_limit"
+        reason = _stop_reason(done, cur, its, max_iter, budget)
+        if reason:
+            return cur, its, reason
         d = -_two_loop(g, S, Y)
         gd = float(g @ d)
         if not gd < 0:
@@ -333,12 +342,9 @@ def trust_region(fun, obj: ShapeObjective, start: Trial, *, max_iter: int, budge
     lin = None
     kappa = 0.1  # margin = kappa radius^2: grows after infeasible trials
     while True:
-        if done is not None and done(cur):
-            return cur, its, "done"
-        if its >= max_iter:
-            return cur, its, "max_iter"
-        if budget.out():
-            return cur, its, "time_limit"
+        reason = _stop_reason(done, cur, its, max_iter, budget)
+        if reason:
+            return cur, its, reason
         if lin is None:
             lin, step, cap = obj.linearize(cur)
         margin = kappa * radius**2
