@@ -215,3 +215,37 @@ def test_reused_solver_equals_fresh_solver(paper, orders):
     for x, y, z in zip(first, fresh, again, strict=True):
         np.testing.assert_array_equal(x, y)
         np.testing.assert_array_equal(x, z)
+
+
+def test_dense_resampling_skips_only_intervals_far_from_their_limits(monkeypatch):
+    """The certificate resamples a coarse interval (16 points) only where a row could reach
+    its limit. On a coarse grid with a joint speed limit, where certifying without any
+    resampling lets the 16-point use exceed 1.005, the gated certificate still holds every
+    limit there, while it resamples fewer intervals than resampling every coarse one."""
+    from toptour.topp import certify
+
+    paper = toptour.paper_example()
+    prob = TraversalProblem(robot=paper.robot, points=paper.points, boundary_speed=(0.0, 0.0),
+                            torque_limit=140.0, velocity_limit=2.0)
+
+    def worst16(res):
+        d = res.discretization
+        k, u, s, seg, a_d, b_d = certify.dense_samples(d.grid, res.a, res.b, certify.N_DENSE)
+        return float(d.timing.rows_at(s, seg).ratios(a_d, b_d).max())
+
+    rng = np.random.default_rng(0)
+    unsafe, fewer = 0, 0
+    for _ in range(6):
+        order = rng.permutation(11)
+        res = prob.evaluate(order, n_grid=20)
+        assert res.status == "optimal"
+        assert worst16(res) <= 1 + certify.DENSE_TOL
+        with monkeypatch.context() as m:
+            m.setattr(certify, "HEADROOM_FACTOR", -np.inf)  # never resample
+            bare = prob.evaluate(order, n_grid=20)
+            unsafe += bare.status == "optimal" and worst16(bare) > 1 + certify.DENSE_TOL
+            m.setattr(certify, "HEADROOM_FACTOR", np.inf)  # resample every coarse interval
+            every = certify.check(res.discretization, res.a, res.b)
+        fewer += certify.check(res.discretization, res.a, res.b).dense_points < every.dense_points
+    assert unsafe > 0  # resampling is needed here
+    assert fewer > 0  # and the condition did skip intervals
