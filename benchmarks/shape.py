@@ -31,6 +31,7 @@ import numpy as np
 
 import toptour
 from toptour.shape.families import FAMILIES
+from toptour.shape.gradient import central_difference
 from toptour.shape.optimize import objective, optimize_shape
 
 ORDER = [1, 2, 6, 7, 0, 3, 5, 8, 10, 9, 4]
@@ -88,21 +89,6 @@ def families(args):
                       f"{worst:7.4f} {t2:8.4f}", flush=True)
 
 
-def _fd(obj, x, g, j, steps=(1e-3, 3e-4, 1e-4)):
-    """Central difference of re-solved T along ``j`` at the largest step with a stable active
-    set (one-sided differences agree within 1e-3), or None (a kink within every step)."""
-    T0 = obj.time(x).value
-    for h in steps:
-        e = np.zeros_like(x)
-        e[j] = h
-        fp = (obj.time(x + e).value - T0) / h
-        fm = (T0 - obj.time(x - e).value) / h
-        fd = 0.5 * (fp + fm)
-        if abs(fp - fm) <= 1e-3 * max(abs(fd), 1e-3 * np.abs(g).max()):
-            return fd
-    return None
-
-
 def gradient(args):
     print("dual gradient vs central differences of re-solved T, 10 components (the 5 "
           "largest |g|, 5 random): the largest step in (1e-3, 3e-4, 1e-4) of the scaled "
@@ -138,7 +124,7 @@ def gradient(args):
             worst = 0.0
             kinks = 0
             for j in idx:
-                fd = _fd(obj, x, g, j)
+                fd = central_difference(obj, x, g, j)
                 if fd is None:
                     kinks += 1
                 elif abs(fd) >= 1e-2 * np.abs(g).max():

@@ -36,6 +36,13 @@ KNOT_ORDER = [4, 3, 5, 9, 10, 8, 0, 7, 1, 2, 6]
 N_GRID = 200
 
 
+def _floor(tr: dict) -> float:
+    """The free-path floor of a case: the extrapolation at the observed order, else at the
+    nominal order."""
+    floor = tr["extrapolated_observed_order"]
+    return floor if np.isfinite(floor) else tr["extrapolated"]
+
+
 def chord_knots(points: np.ndarray) -> np.ndarray:
     """Knots proportional to the cumulative joint-space (Euclidean) distance, (n_c,)."""
     d = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
@@ -198,9 +205,7 @@ def figure_convergence(cases, path: Path) -> None:
         M = np.array(c["ocp"]["resolutions"], dtype=float)
         T = np.array(c["ocp"]["durations"])
         tr = c["two_resolutions"]
-        ref = tr["extrapolated_observed_order"]
-        if not np.isfinite(ref):
-            ref = tr["extrapolated"]
+        ref = _floor(tr)
         ax.loglog(M, np.abs(T - ref), "o-", color=f"C{i}",
                   label=f"{c['name']} (p = {c['ocp']['observed_order']:.2f})")
     ax.set_xlabel("intervals per phase M")
@@ -253,9 +258,7 @@ def write_report(out_dir: Path, cases, schemes, meta) -> Path:
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in cases:
         tr = c["two_resolutions"]
-        floor = tr["extrapolated_observed_order"]
-        if not np.isfinite(floor):
-            floor = tr["extrapolated"]
+        floor = _floor(tr)
         sb, sc = c["shape"], c["shape_converged"]
         lines.append(
             f"| {c['name']} | {_t(c['hermite'])} | {_t(c['chord'])} | {_t(sb)} | "
@@ -270,9 +273,7 @@ def write_report(out_dir: Path, cases, schemes, meta) -> Path:
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in cases:
         tr = c["two_resolutions"]
-        floor = tr["extrapolated_observed_order"]
-        if not np.isfinite(floor):
-            floor = tr["extrapolated"]
+        floor = _floor(tr)
         its = "/".join(str(i) for i in c["ocp"]["iterations"])
         st = "/".join(f"{s:.1f}" for s in c["ocp"]["solve_time"])
         lines.append(

@@ -9,6 +9,7 @@ import toptour
 from toptour.model.path import HermitePath
 from toptour.shape import _inner
 from toptour.shape.families import FAMILIES, Family, build_path, fd_tangents, preset_knots
+from toptour.shape.gradient import central_difference
 from toptour.shape.optimize import objective, optimize_shape
 from toptour.topp.grid import make_grid
 from toptour.topp.registry import solve_discretization
@@ -22,24 +23,6 @@ ORDER_KS = [4, 3, 5, 9, 10, 8, 0, 7, 1, 2, 6]
 ORDER_INFEASIBLE = [4, 6, 7, 2, 0, 3, 5, 10, 9, 8, 1]
 
 
-def fd_check(obj, x, g, j, steps=(1e-3, 3e-4, 1e-4)):
-    """Central difference of re-solved T along variable ``j`` where the active set is stable
-    (one-sided differences agree within 1e-3); None if T has a kink within every step.
-
-    Variables are scaled to order one; much smaller steps drown in the solver's 1e-8
-    tolerance (the difference quotient wanders by ~1e-3 relative at h = 1e-5)."""
-    T0 = obj.time(x).value
-    for h in steps:
-        e = np.zeros_like(x)
-        e[j] = h
-        fp = (obj.time(x + e).value - T0) / h
-        fm = (T0 - obj.time(x - e).value) / h
-        fd = 0.5 * (fp + fm)
-        if abs(fp - fm) <= 1e-3 * max(abs(fd), 1e-3 * np.abs(g).max()):
-            return fd
-    return None
-
-
 def _check_gradient(obj, x, n_check=8, rel=1e-3, seed=0, min_stable=None):
     """Dual gradient against central differences of re-solved T at ``x``."""
     trial = obj.time(x)
@@ -51,7 +34,7 @@ def _check_gradient(obj, x, n_check=8, rel=1e-3, seed=0, min_stable=None):
     scale = np.abs(g).max()
     stable = 0
     for j in idx:
-        fd = fd_check(obj, x, g, j)
+        fd = central_difference(obj, x, g, j)
         if fd is None:
             continue
         stable += 1

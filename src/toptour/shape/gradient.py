@@ -259,3 +259,24 @@ def _split(family: Family, flat) -> Theta:
     """A flat theta-gradient as a :class:`Theta` (knots entry padded with zeros at the ends)."""
     t = family.unflatten(flat)
     return replace(t, knots=np.concatenate([[0.0], np.asarray(flat)[:family.n_c - 2], [0.0]]))
+
+
+def central_difference(obj, x, g, j: int, steps=(1e-3, 3e-4, 1e-4)):
+    """Central difference of re-solved T (s) along variable ``j`` of ``x`` where the active set
+    is stable (the one-sided differences agree within 1e-3, relative to ``|dT|`` or to 1e-3 of
+    the largest entry of the gradient ``g``), at the largest such step; None if T has a kink
+    within every step. The independent check of the dual gradient (``obj`` is a
+    :class:`~toptour.shape.optimize.ShapeObjective`; ``obj.time(x).value`` is T).
+
+    Variables are scaled to order one; much smaller steps drown in the solver's 1e-8
+    tolerance (the difference quotient wanders by ~1e-3 relative at h = 1e-5)."""
+    T0 = obj.time(x).value
+    for h in steps:
+        e = np.zeros_like(x)
+        e[j] = h
+        fp = (obj.time(x + e).value - T0) / h
+        fm = (T0 - obj.time(x - e).value) / h
+        fd = 0.5 * (fp + fm)
+        if abs(fp - fm) <= 1e-3 * max(abs(fd), 1e-3 * np.abs(g).max()):
+            return fd
+    return None
