@@ -314,7 +314,8 @@ BUDGET_CASES = {
     "local": dict(n=25, options={}),
     "ga+local": dict(n=25, options=dict(pop_size=400, max_gen=1000)),
     "surrogate": dict(n=11, options=dict(surrogate="segment")),
-    "exact": dict(n=11, options={}),
+    # both elbow branches: 22 nodes, ~120,000 segment programs, well over the limit
+    "exact": dict(n=11, options={}, problem=dict(elbow="both")),
     "exhaustive": dict(n=9, options={}),
     "scalable": dict(n=25, options={}),
     "auto": dict(n=25, options={}),
@@ -324,7 +325,7 @@ BUDGET_CASES = {
 @pytest.mark.parametrize("method", sorted(BUDGET_CASES))
 def test_time_limit_is_honoured_by_every_searcher(method):
     case = BUDGET_CASES[method]
-    prob = random_planar_example(case["n"], seed=11)
+    prob = random_planar_example(case["n"], seed=11, **case.get("problem", {}))
     limit = 1.5
     t0 = time.perf_counter()
     res = toptour.search(prob, method=method, workers=1, time_limit=limit,

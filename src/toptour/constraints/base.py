@@ -152,29 +152,39 @@ class RowSet:
                       names=self.names, families=self.families, orders=self.orders)
 
     def columns(self, mask) -> RowSet:
-        """A subset of the limit columns (``mask`` over axis 1)."""
+        """A subset of the limit columns (``mask`` over the last axis)."""
         mask = np.asarray(mask, dtype=bool)
-        return RowSet(A=self.A[:, mask], B=self.B[:, mask], lo=self.lo[:, mask],
-                      hi=self.hi[:, mask], offset=self.offset[:, mask],
+        return RowSet(A=self.A[..., mask], B=self.B[..., mask], lo=self.lo[..., mask],
+                      hi=self.hi[..., mask], offset=self.offset[..., mask],
                       squared=self.squared[mask],
                       names=tuple(n for n, m in zip(self.names, mask, strict=True) if m),
                       families=tuple(f for f, m in zip(self.families, mask, strict=True) if m),
                       orders=self.orders[mask])
 
     def take(self, index) -> RowSet:
-        """The rows at a subset of the evaluation points (``index`` into axis 0)."""
-        return RowSet(A=self.A[index], B=self.B[index], lo=self.lo[index], hi=self.hi[index],
-                      offset=self.offset[index], squared=self.squared, names=self.names,
-                      families=self.families, orders=self.orders)
+        """The rows at a subset of the evaluation points (``index`` into the points axis, the
+        second last: arrays may carry leading batch axes, :mod:`toptour.topp.batch`)."""
+        return RowSet(A=self.A[..., index, :], B=self.B[..., index, :],
+                      lo=self.lo[..., index, :], hi=self.hi[..., index, :],
+                      offset=self.offset[..., index, :], squared=self.squared,
+                      names=self.names, families=self.families, orders=self.orders)
+
+    def batched(self, B: int) -> RowSet:
+        """These rows, taken at ``B`` equal blocks of points, as arrays (B, E / B, R)."""
+        shape = (B, self.A.shape[0] // B, self.A.shape[1])
+        return RowSet(A=self.A.reshape(shape), B=self.B.reshape(shape),
+                      lo=self.lo.reshape(shape), hi=self.hi.reshape(shape),
+                      offset=self.offset.reshape(shape), squared=self.squared,
+                      names=self.names, families=self.families, orders=self.orders)
 
     def ratios(self, a, b) -> np.ndarray:
-        """Each row's use of its limit, shape (E, R): 1.0 is at the limit, > 1 violates it.
+        """Each row's use of its limit, shape (..., E, R): 1.0 is at the limit, > 1 violates it.
 
         For a two-sided row the ratio is taken against the bound on the side the value lies;
         for squared rows (speeds) it is the ratio of speeds, not of their squares.
         """
-        a = np.asarray(a, dtype=float)[:, None]
-        b = np.asarray(b, dtype=float)[:, None]
+        a = np.asarray(a, dtype=float)[..., None]
+        b = np.asarray(b, dtype=float)[..., None]
         value = self.A * a + self.B * b + self.offset
         hi = self.hi + self.offset
         lo = self.lo + self.offset

@@ -101,11 +101,7 @@ class PiecewiseCubicPath:
             raise ProblemError(f"s: path parameter must lie in [0, 1], got {s.min()}..{s.max()}")
         seg = self.segment_index(s, side) if segment is None else np.asarray(segment)
         t = (s - self.knots[seg])[:, None]
-        c0, c1, c2, c3 = (c[seg] for c in self._columns)  # each (K, n), contiguous
-        q = c0 + t * (c1 + t * (c2 + t * c3))
-        dq = c1 + t * (2 * c2 + 3 * t * c3)
-        ddq = 2 * c2 + 6 * t * c3
-        return q, dq, ddq
+        return cubic_derivatives(*(c[seg] for c in self._columns), t)
 
     @cached_property
     def _columns(self) -> tuple[np.ndarray, ...]:
@@ -153,6 +149,14 @@ class PolynomialPath(PiecewiseCubicPath):
         for j in range(d - 1, 1, -1):
             ddq = ddq * t + j * (j - 1) * c[:, j]
         return q, dq, ddq
+
+
+def cubic_derivatives(c0, c1, c2, c3, t):
+    """``q, q', q''`` of ``q(t) = c0 + c1 t + c2 t^2 + c3 t^3``: coefficients (K, n), t (K, 1)."""
+    q = c0 + t * (c1 + t * (c2 + t * c3))
+    dq = c1 + t * (2 * c2 + 3 * t * c3)
+    ddq = 2 * c2 + 6 * t * c3
+    return q, dq, ddq
 
 
 def hermite_coefficients(P0, P1, r0, r1, h=1.0) -> np.ndarray:

@@ -131,8 +131,8 @@ HEADROOM_FACTOR = 10.0
 
 
 def _values(rows, a, b):
-    """Physical values of the rows (E, R) and each row's tightest finite limit size (E, R)."""
-    v = rows.A * a[:, None] + rows.B * b[:, None] + rows.offset
+    """Physical values of the rows (..., E, R) and each row's tightest finite limit size."""
+    v = rows.A * a[..., None] + rows.B * b[..., None] + rows.offset
     with np.errstate(invalid="ignore"):
         lim = np.fmin(np.where(np.isfinite(rows.hi), np.abs(rows.hi + rows.offset), np.nan),
                       np.where(np.isfinite(rows.lo), np.abs(rows.lo + rows.offset), np.nan))
@@ -153,14 +153,7 @@ def _dense(disc, a, b, v_scheme, dense_u):
     k, u, s, seg, a_d, b_d = dense_samples(grid, a, b, u=dense_u)
     rows = timing.rows_at(s, seg)
     v, lim = _values(rows, a_d, b_d)
-    v0, v1, vm = v_scheme[0:2 * N:2][k], v_scheme[1:2 * N:2][k], v_scheme[2 * N:][k]
-    uu = u[:, None]
-    quad = v0 * (1 - uu) * (1 - 2 * uu) + vm * 4 * uu * (1 - uu) + v1 * uu * (2 * uu - 1)
-    rem = np.abs(v - quad) / lim
-    near = np.abs(v) / lim + HEADROOM_FACTOR * rem >= 1 - 1e-2
-    coarse = np.zeros(N, bool)
-    if rem.size:
-        np.logical_or.at(coarse, k, ((rem > REMAINDER_TOL) & near).any(axis=1))
+    coarse = coarse_intervals(v_scheme, v, lim, k, u, N)
     if coarse.any():
         kk, uf, sf, segf, af, bf = dense_samples(grid, a, b, N_DENSE)
         sel = coarse[kk]
@@ -168,6 +161,26 @@ def _dense(disc, a, b, v_scheme, dense_u):
         k, u, s = (np.concatenate([x, y[sel]]) for x, y in ((k, kk), (u, uf), (s, sf)))
         a_d, b_d = np.concatenate([a_d, af[sel]]), np.concatenate([b_d, bf[sel]])
     return k, u, s, rows, a_d, b_d, int(coarse.sum())
+
+
+def coarse_intervals(v_scheme, v, lim, k, u, N: int) -> np.ndarray:
+    """The intervals to resample at :data:`N_DENSE` points (``_dense``), bool (..., N).
+
+    ``v_scheme`` (..., 3N, R): row values at the interval ends (interleaved) and midpoints;
+    ``v``, ``lim`` (..., D, R) values and limit sizes at the dense points, which lie in
+    intervals ``k`` (D,) at fractions ``u`` (D,), ``D / N`` points per interval in order.
+    """
+    v0 = v_scheme[..., 0:2 * N:2, :][..., k, :]
+    v1 = v_scheme[..., 1:2 * N:2, :][..., k, :]
+    vm = v_scheme[..., 2 * N:, :][..., k, :]
+    uu = u[:, None]
+    quad = v0 * (1 - uu) * (1 - 2 * uu) + vm * 4 * uu * (1 - uu) + v1 * uu * (2 * uu - 1)
+    rem = np.abs(v - quad) / lim
+    near = np.abs(v) / lim + HEADROOM_FACTOR * rem >= 1 - 1e-2
+    flag = ((rem > REMAINDER_TOL) & near).any(axis=-1)
+    if flag.shape[-1] == 0:
+        return np.zeros(flag.shape[:-1] + (N,), bool)
+    return flag.reshape(flag.shape[:-1] + (N, -1)).any(axis=-1)
 
 
 def _examine(disc, a, b, points, dense, dense_u):

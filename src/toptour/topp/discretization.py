@@ -172,72 +172,98 @@ def layout(grid: Grid, scheme: str):
 
 
 def pairs(rows: RowSet, alpha, inv2ds):
-    """(P, Q) of canonical rows evaluated where a = alpha a_k + (1 - alpha) a_{k+1}."""
+    """(P, Q) of canonical rows evaluated where a = alpha a_k + (1 - alpha) a_{k+1}.
+
+    ``rows`` arrays (..., E, R) (leading batch axes allowed), ``alpha`` and ``inv2ds`` (E,)."""
     al = np.asarray(alpha, dtype=float)[:, None]
     inv = np.asarray(inv2ds, dtype=float)[:, None]
     return al * rows.A - rows.B * inv, (1 - al) * rows.A + rows.B * inv
 
 
 def speed_bounds(rows: RowSet) -> np.ndarray:
-    """MVC at each evaluation point: min over the (first-order) columns of ``hi / A`` (E,)."""
+    """MVC at each evaluation point: min over the (first-order) columns of ``hi / A``,
+    shape (..., E)."""
     A, hi = rows.A, rows.hi
     with np.errstate(divide="ignore", invalid="ignore"):
         lim = np.where(A > 0, hi / np.where(A > 0, A, 1.0), np.inf)
-    return lim.min(axis=1) if lim.shape[1] else np.full(rows.A.shape[0], np.inf)
+    return lim.min(axis=-1) if lim.shape[-1] else np.full(rows.A.shape[:-1], np.inf)
 
 
 def _merged_bounds(grid: Grid, interval, alpha, mvc):
-    """Bound rows (interval, P, Q, hi) from MVC values at points of known alpha.
+    """Bound rows (interval, P, Q, hi) from MVC values (..., E) at points of known alpha.
 
     Every first-order row at a grid point (alpha 1 or 0) bounds ``a_k`` alone, and at an
     interval midpoint (alpha 1/2) bounds ``(a_k + a_{k+1}) / 2`` alone, so the rows at one
-    point merge exactly into their minimum.
+    point merge exactly into their minimum. ``P`` and ``Q`` have the shape of ``hi``.
     """
     N = grid.n_intervals
+    lead = mvc.shape[:-1]
     left, right, mid = alpha == 1.0, alpha == 0.0, alpha == 0.5
     parts = []
     if left.any() or right.any():
-        at_grid = np.full(N + 1, np.inf)
-        np.minimum.at(at_grid, interval[left], mvc[left])
-        np.minimum.at(at_grid, interval[right] + 1, mvc[right])
+        at_grid = np.full(lead + (N + 1,), np.inf)
+        np.minimum.at(at_grid, (Ellipsis, interval[left]), mvc[..., left])
+        np.minimum.at(at_grid, (Ellipsis, interval[right] + 1), mvc[..., right])
         k = np.arange(N + 1)
         last = k == N
-        parts.append((np.minimum(k, N - 1), np.where(last, 0.0, 1.0),
-                      np.where(last, 1.0, 0.0), at_grid))
+        shape = at_grid.shape
+        parts.append((np.minimum(k, N - 1), np.broadcast_to(np.where(last, 0.0, 1.0), shape),
+                      np.broadcast_to(np.where(last, 1.0, 0.0), shape), at_grid))
     if mid.any():
-        at_mid = np.full(N, np.inf)
-        np.minimum.at(at_mid, interval[mid], mvc[mid])
-        parts.append((np.arange(N), np.full(N, 0.5), np.full(N, 0.5), at_mid))
+        at_mid = np.full(lead + (N,), np.inf)
+        np.minimum.at(at_mid, (Ellipsis, interval[mid]), mvc[..., mid])
+        parts.append((np.arange(N), np.full(at_mid.shape, 0.5), np.full(at_mid.shape, 0.5),
+                      at_mid))
     return parts
 
 
 def bernstein_middle(P, Q, Pm, Qm):
     """The middle Bernstein coefficient ``2 v(1/2) - (v(0) + v(1)) / 2`` of each interval's
     row values, as (P, Q) pairs: ``P, Q`` hold the interval ends interleaved (rows 2k, 2k+1),
-    ``Pm, Qm`` the midpoints (N, R)."""
-    return 2 * Pm - 0.5 * (P[0::2] + P[1::2]), 2 * Qm - 0.5 * (Q[0::2] + Q[1::2])
+    ``Pm, Qm`` the midpoints (..., N, R)."""
+    return (2 * Pm - 0.5 * (P[..., 0::2, :] + P[..., 1::2, :]),
+            2 * Qm - 0.5 * (Q[..., 0::2, :] + Q[..., 1::2, :]))
 
 
 def _hull_bound(ends, mid):
-    """The tightest of a bound's values at an interval's two ends and midpoint, (N, R)."""
-    return ends[0::2], ends[1::2], mid
+    """The tightest of a bound's values at an interval's two ends and midpoint, (..., N, R)."""
+    return ends[..., 0::2, :], ends[..., 1::2, :], mid
 
 
-def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
-    """The scheme's rows for ``timing`` on a given grid (it must contain every knot)."""
-    if not np.array_equal(grid.s[grid.knot_index], timing.path.knots):
-        raise ProblemError("grid: its knot_index does not point at the path's knots")
-    infeasible = timing.limits.path_violation(timing.path)
-    interval, alpha, s_eval, seg_eval = layout(grid, scheme)
+@dataclass(frozen=True, eq=False)
+class SchemeArrays:
+    """The rows of a scheme, as arrays with optional leading batch axes ``...``.
+
+    ``interval`` (E',) and ``P, Q, lo, hi`` (..., E', R) (second-order rows); ``bound_*``
+    the merged first-order bounds, ``bound_interval`` (E1,), the others (..., E1); ``scale``
+    (...,) a typical sdot^2 (1/s^2); ``rows`` the second-order columns' RowSet (names).
+    """
+
+    interval: np.ndarray
+    P: np.ndarray
+    Q: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    bound_interval: np.ndarray
+    bound_P: np.ndarray
+    bound_Q: np.ndarray
+    bound_hi: np.ndarray
+    scale: np.ndarray
+    rows: RowSet
+
+
+def scheme_arrays(rows: RowSet, grid: Grid, scheme: str, interval, alpha) -> SchemeArrays:
+    """The scheme's rows from the canonical rows at its evaluation points.
+
+    ``rows`` arrays (..., E, R) at :func:`layout`'s points (for ``"hull"`` followed by the N
+    interval midpoints); ``interval``, ``alpha`` (E,) from :func:`layout`. Leading batch axes
+    (one per program on the same grid, :mod:`toptour.topp.batch`) carry through unchanged:
+    every operation is elementwise or along the points and columns axes.
+    """
     N = grid.n_intervals
     inv2ds = 0.5 / grid.ds
     E = interval.size
     hull = scheme == "hull"
-    if hull:  # one evaluation of the path data at the ends and the midpoints
-        s_eval = np.concatenate([s_eval, 0.5 * (grid.s[:-1] + grid.s[1:])])
-        seg_eval = np.concatenate([seg_eval, grid.segment])
-    rows = timing.limits.rows(PathData(timing.path, timing.robot, s_eval, seg_eval))
-    all_rows = rows
     scale = typical_a(rows)
     first = rows.orders == FIRST_ORDER
     bound_parts = []
@@ -252,15 +278,17 @@ def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
                                       *pairs(mids, np.full(N, 0.5), inv2ds))
             hi_h = np.minimum.reduce(_hull_bound(ends.hi, mids.hi))
             for j in range(fo.n_rows):
-                bound_parts.append((np.arange(N), Ph[:, j], Qh[:, j], hi_h[:, j]))
+                bound_parts.append((np.arange(N), Ph[..., j], Qh[..., j], hi_h[..., j]))
         else:
             bound_parts = _merged_bounds(grid, interval, alpha, speed_bounds(fo))
         rows = rows.columns(~first)
+    lead = rows.A.shape[:-2]
     if bound_parts:
-        bounds = [np.concatenate(x) for x in zip(*bound_parts, strict=True)]
-        bounds[3] = np.minimum(bounds[3], NO_BOUND)
+        bi = np.concatenate([x[0] for x in bound_parts])
+        bP, bQ, bhi = (np.concatenate([x[i] for x in bound_parts], axis=-1) for i in (1, 2, 3))
+        bhi = np.minimum(bhi, NO_BOUND)
     else:
-        bounds = [np.zeros(0, int), np.zeros(0), np.zeros(0), np.zeros(0)]
+        bi, bP, bQ, bhi = np.zeros(0, int), *(np.zeros(lead + (0,)) for _ in range(3))
     if hull:
         rows, mid = rows.take(slice(0, E)), rows.take(slice(E, None))
     P, Q = pairs(rows, alpha, inv2ds[interval])
@@ -269,23 +297,46 @@ def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
         # Bernstein middle coefficient of v = row + offset, within the physical limits (their
         # tightest value over the interval)
         Ph, Qh = bernstein_middle(P, Q, *pairs(mid, np.full(N, 0.5), inv2ds))
-        off = 2 * mid.offset - 0.5 * (rows.offset[0::2] + rows.offset[1::2])
+        off = 2 * mid.offset - 0.5 * (rows.offset[..., 0::2, :] + rows.offset[..., 1::2, :])
         phys_lo = np.maximum.reduce(_hull_bound(rows.lo + rows.offset, mid.lo + mid.offset))
         phys_hi = np.minimum.reduce(_hull_bound(rows.hi + rows.offset, mid.hi + mid.offset))
-        P = np.concatenate([P, Ph])
-        Q = np.concatenate([Q, Qh])
-        lo = np.concatenate([lo, phys_lo - off])
-        hi = np.concatenate([hi, phys_hi - off])
+        P = np.concatenate([P, Ph], axis=-2)
+        Q = np.concatenate([Q, Qh], axis=-2)
+        lo = np.concatenate([lo, phys_lo - off], axis=-2)
+        hi = np.concatenate([hi, phys_hi - off], axis=-2)
         interval = np.concatenate([interval, np.arange(N)])
+    return SchemeArrays(interval=interval, P=P, Q=Q, lo=lo, hi=hi, bound_interval=bi,
+                        bound_P=bP, bound_Q=bQ, bound_hi=bhi, scale=scale, rows=rows)
+
+
+def evaluation_points(grid: Grid, scheme: str):
+    """:func:`layout` with, for ``"hull"``, the N interval midpoints appended to the
+    evaluation points (s, segment): (interval, alpha, s_eval, seg_eval) with interval and
+    alpha for the scheme's rows (E,) and s_eval, seg_eval (E + N,) for hull."""
+    interval, alpha, s_eval, seg_eval = layout(grid, scheme)
+    if scheme == "hull":  # one evaluation of the path data at the ends and the midpoints
+        s_eval = np.concatenate([s_eval, 0.5 * (grid.s[:-1] + grid.s[1:])])
+        seg_eval = np.concatenate([seg_eval, grid.segment])
+    return interval, alpha, s_eval, seg_eval
+
+
+def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
+    """The scheme's rows for ``timing`` on a given grid (it must contain every knot)."""
+    if not np.array_equal(grid.s[grid.knot_index], timing.path.knots):
+        raise ProblemError("grid: its knot_index does not point at the path's knots")
+    infeasible = timing.limits.path_violation(timing.path)
+    interval, alpha, s_eval, seg_eval = evaluation_points(grid, scheme)
+    rows = timing.limits.rows(PathData(timing.path, timing.robot, s_eval, seg_eval))
+    sa = scheme_arrays(rows, grid, scheme, interval, alpha)
     fidx, fval, problem, fnames = timing.fixed_speeds(grid)
     if infeasible is None:
         infeasible = problem
     return Discretization(
-        timing=timing, grid=grid, scheme=scheme, interval=interval, P=P, Q=Q, lo=lo, hi=hi,
-        names=rows.names, families=rows.families, fixed_index=fidx, fixed_value=fval,
-        fixed_names=fnames, infeasible=infeasible, bound_interval=bounds[0],
-        bound_P=bounds[1], bound_Q=bounds[2], bound_hi=bounds[3], scale=scale,
-        scheme_rows=all_rows)
+        timing=timing, grid=grid, scheme=scheme, interval=sa.interval, P=sa.P, Q=sa.Q,
+        lo=sa.lo, hi=sa.hi, names=sa.rows.names, families=sa.rows.families,
+        fixed_index=fidx, fixed_value=fval, fixed_names=fnames, infeasible=infeasible,
+        bound_interval=sa.bound_interval, bound_P=sa.bound_P, bound_Q=sa.bound_Q,
+        bound_hi=sa.bound_hi, scale=float(sa.scale), scheme_rows=rows)
 
 
 def bare_discretization(timing, grid: Grid, scheme: str) -> Discretization:
@@ -300,5 +351,6 @@ def bare_discretization(timing, grid: Grid, scheme: str) -> Discretization:
         infeasible=timing.limits.path_violation(timing.path) or problem)
 
 
-__all__ = ["DENSE_SCHEMES", "Discretization", "NO_BOUND", "SCHEMES", "bare_discretization",
-           "bernstein_middle", "discretize_on", "layout", "pairs", "speed_bounds"]
+__all__ = ["DENSE_SCHEMES", "Discretization", "NO_BOUND", "SCHEMES", "SchemeArrays",
+           "bare_discretization", "bernstein_middle", "discretize_on", "evaluation_points",
+           "layout", "pairs", "scheme_arrays", "speed_bounds"]

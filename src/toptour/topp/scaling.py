@@ -13,31 +13,44 @@ units regardless.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 
-def typical_a(rows) -> float:
+def typical_a(rows):
     """A typical sdot^2 (1/s^2) the rows allow: see the module docstring.
 
     Parameters
     ----------
     rows : RowSet
-        Canonical rows ``lo <= A a + B b <= hi`` at E evaluation points.
+        Canonical rows ``lo <= A a + B b <= hi`` at E evaluation points, arrays (E, R), or
+        (..., E, R) for a batch of programs (:mod:`toptour.topp.batch`).
+
+    Returns
+    -------
+    float, or array (...) for batched rows
     """
+    lead = rows.A.shape[:-2]
     if rows.n_rows == 0:
-        return 1.0
+        return 1.0 if not lead else np.ones(lead)
     margin = np.minimum(rows.hi, -rows.lo)  # distance of a = b = 0 from the bounds
     den = np.abs(rows.A) + np.abs(rows.B)
     with np.errstate(divide="ignore", invalid="ignore"):
         est = np.where((margin > 0) & (den > 0), margin / den, np.inf)
-    per_point = est.min(axis=1)
-    per_point = per_point[np.isfinite(per_point) & (per_point > 0)]
-    if per_point.size == 0:
-        return 1.0
-    sigma = float(np.median(per_point))
-    return sigma if np.isfinite(sigma) and sigma > 0 else 1.0
+    per_point = est.min(axis=-1)
+    if not lead:
+        per_point = per_point[np.isfinite(per_point) & (per_point > 0)]
+        if per_point.size == 0:
+            return 1.0
+        sigma = float(np.median(per_point))
+        return sigma if np.isfinite(sigma) and sigma > 0 else 1.0
+    per_point = np.where(np.isfinite(per_point) & (per_point > 0), per_point, np.nan)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-nan slices: handled below
+        sigma = np.nanmedian(per_point, axis=-1)
+    return np.where(np.isfinite(sigma) & (sigma > 0), sigma, 1.0)
 
 
 @dataclass(frozen=True)
@@ -82,29 +95,46 @@ def row_weight(P, Q, bound):
 def scaled_rows(disc, sigma: float | None = None) -> ScaledRows:
     """The rows with finite bounds, scaled by sigma and normalized, as ``... <= rhs``."""
     sigma = disc.scale if sigma is None else float(sigma)
-    P = disc.P * sigma
-    Q = disc.Q * sigma
-    E, R = P.shape
-    k = np.broadcast_to(disc.interval[:, None], (E, R))
+    return scaled_arrays(disc.interval, disc.P, disc.Q, disc.lo, disc.hi, disc.bound_interval,
+                         disc.bound_P, disc.bound_Q, disc.bound_hi, sigma)
+
+
+def scaled_arrays(interval, P, Q, lo, hi, bound_interval, bound_P, bound_Q, bound_hi,
+                  sigma) -> ScaledRows:
+    """:func:`scaled_rows` of a discretization's arrays: ``P, Q, lo, hi`` (..., E, R), the
+    bounds (..., E1), ``sigma`` a float or (...,) for a batch of programs with the same
+    structure; the result's ``p, q, rhs, weight`` are then (..., L), ``k`` and ``source``
+    (L,)."""
+    sig = np.asarray(sigma, dtype=float)
+    P = P * sig[..., None, None]
+    Q = Q * sig[..., None, None]
+    *lead, E, R = P.shape
+    lead = tuple(lead)
+    k = np.broadcast_to(interval[:, None], (E, R))
     src = np.arange(E * R).reshape(E, R)
-    fin_hi = np.isfinite(disc.hi[0]) if R else np.zeros(0, bool)
-    fin_lo = np.isfinite(disc.lo[0]) if R else np.zeros(0, bool)
-    w_hi, w_lo = row_weight(P, Q, disc.hi), row_weight(P, Q, disc.lo)
+    fin_hi = np.isfinite(hi.reshape(-1, R)[0]) if R else np.zeros(0, bool)
+    fin_lo = np.isfinite(lo.reshape(-1, R)[0]) if R else np.zeros(0, bool)
+    w_hi, w_lo = row_weight(P, Q, hi), row_weight(P, Q, lo)
+
+    def flat(x, mask):
+        return x[..., mask].reshape(lead + (-1,))
+
     parts = {"k": [k[:, fin_hi].ravel(), k[:, fin_lo].ravel()],
-             "p": [(P / w_hi)[:, fin_hi].ravel(), (-P / w_lo)[:, fin_lo].ravel()],
-             "q": [(Q / w_hi)[:, fin_hi].ravel(), (-Q / w_lo)[:, fin_lo].ravel()],
-             "r": [(disc.hi / w_hi)[:, fin_hi].ravel(), (-disc.lo / w_lo)[:, fin_lo].ravel()],
-             "w": [w_hi[:, fin_hi].ravel(), w_lo[:, fin_lo].ravel()],
+             "p": [flat(P / w_hi, fin_hi), flat(-P / w_lo, fin_lo)],
+             "q": [flat(Q / w_hi, fin_hi), flat(-Q / w_lo, fin_lo)],
+             "r": [flat(hi / w_hi, fin_hi), flat(-lo / w_lo, fin_lo)],
+             "w": [flat(w_hi, fin_hi), flat(w_lo, fin_lo)],
              "s": [src[:, fin_hi].ravel(), -src[:, fin_lo].ravel() - 1]}
-    if disc.bound_hi.size:  # merged speed bounds, scaled and normalized the same way
-        bp, bq, bh = disc.bound_P * sigma, disc.bound_Q * sigma, disc.bound_hi
+    if bound_hi.shape[-1]:  # merged speed bounds, scaled and normalized the same way
+        bp, bq, bh = bound_P * sig[..., None], bound_Q * sig[..., None], bound_hi
         wb = row_weight(bp, bq, bh)
-        parts["k"].append(disc.bound_interval)
+        parts["k"].append(bound_interval)
         parts["p"].append(bp / wb)
         parts["q"].append(bq / wb)
         parts["r"].append(bh / wb)
         parts["w"].append(wb)
-        parts["s"].append(E * R + np.arange(bh.size))
-    cat = {key: np.concatenate(v) for key, v in parts.items()}
-    return ScaledRows(k=cat["k"], p=cat["p"], q=cat["q"], rhs=cat["r"], sigma=sigma,
-                      weight=cat["w"], source=cat["s"])
+        parts["s"].append(E * R + np.arange(bh.shape[-1]))
+    cat = {key: np.concatenate(v, axis=-1) for key, v in parts.items()}
+    return ScaledRows(k=cat["k"], p=cat["p"], q=cat["q"], rhs=cat["r"],
+                      sigma=float(sig) if not lead else sig, weight=cat["w"],
+                      source=cat["s"])

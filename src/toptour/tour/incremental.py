@@ -57,8 +57,8 @@ from .exact.segments import (
     segment_coefficients,
     segment_discretization,
     segment_problem,
-    solve_segment,
 )
+from .exact.tables import map_segments
 from .reach import reach_times
 from .symmetry import segment_symmetry
 
@@ -298,7 +298,7 @@ class Incremental:
             return
         items = [(cls[0], tup, cls[1], cls[2], cls[3]) for cls, tup in todo]
         t0 = time.perf_counter()
-        answers = self.evaluator.executor.map(solve_segment, items)
+        answers = map_segments(self.evaluator.executor, items)
         self.solve_time += time.perf_counter() - t0
         self.n_segment_solves += len(items)
         for k, a in zip(todo, answers, strict=True):

@@ -958,3 +958,53 @@ def compact(ptr, ps, qs, rs, order, keep):
                 m += 1
         ptr2[k + 1] = m
     return ptr2, ps2, qs2, rs2, order2
+
+
+@njit(cache=True)
+def solve_many(ds, k, P, Q, R, fixed_index, FV, run, tol, max_iter, margin, reduce, A, ok,
+               iters, proved):
+    """:func:`toptour.topp.solvers.ipm.solve_ipm` for B programs of one structure, one call.
+
+    Rows ``P[b], Q[b], R[b]`` (B, L) on intervals ``k`` (L,), prescribed values ``FV[b]``
+    (B, F) at ``fixed_index`` (F,), for each ``b`` with ``run[b]``. Sets ``ok[b]`` where the
+    result is "optimal" by solve_ipm's rule (the kernel converged and the primal, dual and gap
+    residuals recomputed from ``a, y, z`` are each within ``10 tol``), with ``A[b]`` its grid
+    values (N + 1,) and ``iters[b]`` its iterations. ``proved[b]`` is the :func:`prepare` or
+    :func:`backward` code where those found the program infeasible (CORE_ROW, CORE_REST,
+    CORE_EMPTY; CORE_IPM otherwise): a lead, not a proof, which solve_ipm turns into one
+    (a checked Farkas vector) or the caller into another.
+    """
+    B = P.shape[0]
+    N = ds.size
+    L = k.size
+    hist = np.zeros((max_iter + 1, 4))
+    clo = np.empty(N + 1)
+    chi = np.empty(N + 1)
+    lim = 10.0 * tol
+    for b in range(B):
+        ok[b] = False
+        iters[b] = 0
+        proved[b] = CORE_IPM
+        if not run[b]:
+            continue
+        fv = FV[b].copy()
+        code, info, free, af, p2, q2, r2, order, ptr, ps, qs, rs = prepare(
+            ds, k, P[b].copy(), Q[b].copy(), R[b].copy(), fixed_index, fv, margin)
+        if code != CORE_IPM:
+            proved[b] = code
+            continue
+        keep = np.ones(ps.size, np.bool_)
+        info = backward(ptr, ps, qs, rs, free, af, clo, chi, margin, reduce, 1e-12, keep)
+        if info >= 0:
+            proved[b] = CORE_EMPTY
+            continue
+        if reduce:
+            ptr, ps, qs, rs, order = compact(ptr, ps, qs, rs, order, keep)
+        scale, wn, x, s, yv, zv = setup(ptr, ps, qs, rs, free, af, chi, fv)
+        st, it, _, _, _, _ = ipm(ds, free, ptr, ps, qs, rs, x, s, yv, zv, tol, max_iter, hist)
+        iters[b] = it
+        a, ya, za = finish(free, af, order, wn, scale, x, yv, zv, L)
+        T, res_p, res_d, gap = kkt(ds, free, k, p2, q2, r2, a, ya, za)
+        if st == IPM_OPTIMAL and res_p <= lim and res_d <= lim and gap <= lim:
+            A[b, :] = a
+            ok[b] = True

@@ -413,8 +413,13 @@ def warm_up() -> None:
     """Compile (or load from numba's on-disk cache) the kernels on a two-interval problem, so
     that worker processes started afterwards load them instead of compiling in parallel."""
     ds = np.array([0.5, 0.5])
-    solve_ipm(ds, np.array([0, 1]), np.array([1.0, 0.0]), np.array([0.0, 1.0]),
-              np.array([1.0, 1.0]), np.array([0, 2]), np.zeros(2))
+    k, p, q, r = np.array([0, 1]), np.array([1.0, 0.0]), np.array([0.0, 1.0]), np.ones(2)
+    fixed = np.array([0, 2])
+    solve_ipm(ds, k, p, q, r, fixed, np.zeros(2))
+    # the batched driver (toptour.topp.batch) on the same program
+    _k.solve_many(ds, k, p[None], q[None], r[None], fixed, np.zeros((1, 2)), np.ones(1, bool),
+                  1e-9, 80, _MARGIN, True, np.zeros((1, 3)), np.zeros(1, bool),
+                  np.zeros(1, np.int64), np.zeros(1, np.int64))
 
 
 ENTRY = register(InnerSolver(

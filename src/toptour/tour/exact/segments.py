@@ -24,6 +24,7 @@ import numpy as np
 
 from ...errors import ProblemError, ToptourError
 from ...model.path import PiecewiseCubicPath, hermite_coefficients
+from ...topp import batch
 from ...topp.grid import make_grid
 from ...topp.registry import solve_discretization
 from ...topp.result import Status
@@ -103,6 +104,40 @@ def solve_segment(state: WorkerState, item) -> Answer:
     except ToptourError as exc:
         return Answer(float("inf"), Status.INVALID, f"segment: {type(exc).__name__}: {exc}")
     return Answer.of(r)
+
+
+def solve_segments(state: WorkerState, items) -> list[Answer]:
+    """Worker task: the :class:`Answer` of each segment of a chunk (as :func:`solve_segment`).
+
+    Runs of items of one class (kind, count, speeds) are timed together by
+    :func:`toptour.topp.batch.solve_batch`; what it does not settle (and every item, where the
+    batch does not apply: another scheme or solver) goes through :func:`solve_segment`.
+    """
+    inner = state.inner
+    limits = state.problem.limits
+    out: list = [None] * len(items)
+    if batch.unsupported(limits, inner.scheme, inner.entry) is None:
+        opts = inner.entry.make_options(inner.option_dict)
+        start = 0
+        while start < len(items):
+            kind, _, count, v0, v1 = items[start]
+            stop = start
+            while stop < len(items) and (items[stop][0], *items[stop][2:]) == (kind, count,
+                                                                              v0, v1):
+                stop += 1
+            P = state.nodes.q[np.array([it[1] for it in items[start:stop]])]
+            res = batch.solve_batch(state.problem.robot, limits,
+                                    segment_coefficients(kind, P), count,
+                                    tuple(None if v == FREE else max(v, 0.0)
+                                          for v in (v0, v1)), opts)
+            for i in np.flatnonzero(res.settled):
+                msg = res.infeasible.get(int(i))
+                out[start + i] = (Answer(float(res.duration[i]), Status.OPTIMAL, "optimal")
+                                  if msg is None else
+                                  Answer(float("inf"), Status.INFEASIBLE, msg))
+            start = stop
+    return [a if a is not None else solve_segment(state, it)
+            for a, it in zip(out, items, strict=True)]
 
 
 def segment_items(problem, tour, n_grid: int, free_knots: bool) -> list[tuple]:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..symmetry import segment_symmetry
-from .segments import MID, _mirror, _tuples, segment_classes, solve_segment
+from .segments import MID, _mirror, _tuples, segment_classes, solve_segments
 
 
 @dataclass
@@ -45,8 +45,22 @@ class SegmentTables:
         return float(total)
 
 
-#: segment programs solved between two checks of the budget, per worker (a few ms each)
-BUDGET_CHUNK = 100
+#: segment programs solved between two checks of the budget, per worker (~0.2 ms each)
+BUDGET_CHUNK = 1000
+#: segment programs a worker task times together (:func:`~.segments.solve_segments`)
+SEGMENT_BATCH = 256
+
+
+def map_segments(executor, items, chunks_per_worker: int = 4, on_done=None) -> list:
+    """:func:`~.segments.solve_segment` of every item, in order, through the executor in
+    batches of :data:`SEGMENT_BATCH` (:func:`~.segments.solve_segments`); ``on_done(n)``
+    with the items done so far, after each chunk."""
+    batches = [items[i:i + SEGMENT_BATCH] for i in range(0, len(items), SEGMENT_BATCH)]
+    done = np.cumsum([len(b) for b in batches])
+    tick = None if on_done is None else (lambda n: on_done(int(done[n - 1])))
+    parts = executor.map(solve_segments, batches, chunks_per_worker=chunks_per_worker,
+                         on_chunk=tick)
+    return [a for part in parts for a in part]
 
 
 def build_tables(evaluator, free_knots: bool, progress=None, budget=None):
@@ -86,16 +100,14 @@ def build_tables(evaluator, free_knots: bool, progress=None, budget=None):
 
     t0 = time.perf_counter()
     if budget is None or budget.time_limit is None:
-        answers = evaluator.executor.map(solve_segment, items, chunks_per_worker=16,
-                                         on_chunk=tick)
+        answers = map_segments(evaluator.executor, items, chunks_per_worker=16, on_done=tick)
     else:
         answers = []
         step = BUDGET_CHUNK * max(1, evaluator.executor.workers)
         for c0 in range(0, len(items), step):
             if budget.time_up():
                 return None
-            part = evaluator.executor.map(solve_segment, items[c0:c0 + step],
-                                          chunks_per_worker=4)
+            part = map_segments(evaluator.executor, items[c0:c0 + step], chunks_per_worker=1)
             answers.extend(part)
             tick(len(answers))
     solve_time = time.perf_counter() - t0

@@ -1,0 +1,288 @@
+"""Many one-piece timing programs on one grid: discretized, solved and certified together.
+
+The exact search's tables time every 4-tuple of nodes as a segment program
+(:mod:`toptour.tour.exact.segments`): 71,280 programs of 20 intervals each for the paper
+example with both elbow branches. Through the general path (one
+:class:`~toptour.topp.timing.TimingProblem`, :class:`~toptour.topp.discretization.Discretization`,
+solve and :func:`~toptour.topp.certify.check` each) a program costs about 1.1 ms, nearly all
+of it numpy's per-call overhead on arrays of a few hundred entries: the interior-point
+iterations themselves take a few tens of microseconds.
+
+Here the path data, the hull scheme's rows (:func:`~toptour.topp.discretization.scheme_arrays`),
+the scaling (:func:`~toptour.topp.scaling.scaled_arrays`) and the certificate's checks
+(:func:`~toptour.topp.certify.coarse_intervals`, :meth:`RowSet.ratios`) are computed for the
+whole batch at once, on arrays (B, ...), by the same functions the general path calls on
+(...) arrays; only the interior-point method runs once per program. The arithmetic is the
+same element by element, so a settled program's T equals the general path's.
+
+Only what the general path settles in its first pass is returned: a program whose IPM status
+is not "optimal", whose certificate asks for a rescale or for dense rows
+(:func:`toptour.topp.registry.solve_discretization`), or whose prescribed speed cannot be
+reached, is marked not ``settled``, and the caller solves it through the general path, which
+gives it its status and message (infeasibility proofs, fallbacks, refinements).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from ..constraints.base import PATH_ONLY, PathData
+from ..model.path import cubic_derivatives
+from .certify import DENSE_U, GRID_TOL, N_DENSE, _values, coarse_intervals, dense_samples
+from .discretization import evaluation_points, scheme_arrays
+from .grid import make_grid
+from .registry import REFINE_TOL
+from .scaling import scaled_arrays
+from .solvers import _ipm_kernels as _k
+from .solvers import ipm as _ipm
+from .timing import _TINY_TOOL_FACTOR
+
+#: the scheme the batch discretizes (the default; other schemes take the general path)
+BATCH_SCHEME = "hull"
+
+
+@dataclass(frozen=True, eq=False)
+class CubicBatch:
+    """``B`` one-piece cubic paths ``q_b(s) = sum_j coeffs[b, j] s^j``, s in [0, 1].
+
+    It reads like a path to :class:`~toptour.constraints.base.PathData`: ``evaluate(s,
+    segment)`` with ``segment`` the program index ``b`` of each point.
+
+    Parameters
+    ----------
+    coeffs : array (B, 4, n)
+        Joint-space coefficients (rad).
+    """
+
+    coeffs: np.ndarray
+
+    @cached_property
+    def _columns(self) -> tuple[np.ndarray, ...]:
+        return tuple(np.ascontiguousarray(self.coeffs[:, j]) for j in range(4))
+
+    def evaluate(self, s, segment, side: str = "right"):
+        """``q, q', q''`` (each (K, n)) at ``s`` (K,) on programs ``segment`` (K,)."""
+        seg = np.asarray(segment)
+        return cubic_derivatives(*(c[seg] for c in self._columns),
+                                 np.asarray(s, dtype=float)[:, None])
+
+
+def unsupported(limits, scheme: str, entry) -> str | None:
+    """Why a batch of these programs must take the general path, or None."""
+    if scheme != BATCH_SCHEME:
+        return f"scheme {scheme!r} (the batch discretizes {BATCH_SCHEME!r})"
+    if entry.name != "ipm" or not _ipm.FAST:
+        return f"inner solver {entry.name!r} (the batch runs the compiled ipm)"
+    if limits.of_order(PATH_ONLY, 3):
+        return "path-only or third-order limits"
+    if not limits.timing_constraints:
+        return "no limits"
+    return None
+
+
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    """What :func:`solve_batch` settled.
+
+    Attributes
+    ----------
+    duration : array (B,)
+        T (s) of each settled program, inf otherwise.
+    settled : bool array (B,)
+        Optimal and certified in the general path's first pass (else: solve it there).
+    iterations : int array (B,)
+        Interior-point iterations (0 where not solved).
+    worst : array (B,)
+        Largest limit use on the certificate's points (grid and dense), nan where not solved.
+    infeasible : dict
+        Program index -> message, for the settled programs that are infeasible: a prescribed
+        speed that no motion on the neighbouring interval can meet (the test and the message
+        of :func:`toptour.topp.diagnose.explain_fixed`).
+    """
+
+    duration: np.ndarray
+    settled: np.ndarray
+    iterations: np.ndarray
+    worst: np.ndarray
+    infeasible: dict
+
+
+def _fixed(robot, batch, grid, speeds):
+    """Prescribed ``a`` (1/s^2): grid indices (F,), values (B, F), and which programs can
+    reach their prescribed speeds (B,) (:meth:`TimingProblem.fixed_speeds`)."""
+    B = batch.coeffs.shape[0]
+    index, values = [], []
+    ok = np.ones(B, bool)
+    for gi, v in zip((0, grid.n_intervals), speeds, strict=True):
+        if v is None:
+            continue
+        index.append(gi)
+        if v <= 0:
+            values.append(np.zeros(B))
+            continue
+        q, dq, _ = batch.evaluate(np.full(B, grid.s[gi]), np.arange(B))
+        factor = np.linalg.norm(np.einsum("kdn,kn->kd", robot.jacobian(q), dq), axis=1)
+        stuck = factor < _TINY_TOOL_FACTOR
+        ok &= ~stuck
+        values.append(np.where(stuck, 0.0, (v / np.where(stuck, 1.0, factor)) ** 2))
+    value = np.stack(values, axis=1) if values else np.zeros((B, 0))
+    return np.asarray(index, dtype=np.int64), value, ok
+
+
+def solve_batch(robot, limits, coeffs, count: int, speeds, options=None) -> BatchResult:
+    """Time ``B`` one-piece programs on one grid of ``count`` intervals (hull scheme, ipm).
+
+    Parameters
+    ----------
+    robot : Robot
+    limits : Limits
+        Without path-only or third-order limits (:func:`unsupported`).
+    coeffs : array (B, 4, n)
+        Each program's cubic in s in [0, 1] (rad).
+    count : int
+        Grid intervals.
+    speeds : (v0, v1)
+        Tool speed (m/s) prescribed at s = 0 and s = 1, or None where free.
+    options : IpmOptions, optional
+
+    Returns
+    -------
+    BatchResult
+    """
+    options = _ipm.IpmOptions() if options is None else options
+    coeffs = np.asarray(coeffs, dtype=float)
+    B = coeffs.shape[0]
+    grid = make_grid(np.array([0.0, 1.0]), int(count))
+    N = grid.n_intervals
+    interval, alpha, s_eval, _ = evaluation_points(grid, BATCH_SCHEME)
+    kd, ud, s_d, _, _, _ = dense_samples(grid, np.zeros(N + 1), np.zeros(N), u=DENSE_U)
+    sig = np.concatenate([s_eval, s_d])
+    K1, K = s_eval.size, s_eval.size + s_d.size
+    batch = CubicBatch(coeffs)
+    rows = limits.rows(PathData(batch, robot, np.tile(sig, B),
+                                np.repeat(np.arange(B), K))).batched(B)
+    rows_s, rows_d = rows.take(slice(0, K1)), rows.take(slice(K1, None))
+    sa = scheme_arrays(rows_s, grid, BATCH_SCHEME, interval, alpha)
+    sr = scaled_arrays(sa.interval, sa.P, sa.Q, sa.lo, sa.hi, sa.bound_interval, sa.bound_P,
+                       sa.bound_Q, sa.bound_hi, sa.scale)
+    fidx, fval, reachable = _fixed(robot, batch, grid, speeds)
+    fval = fval / sr.sigma[:, None]
+
+    a = np.zeros((B, N + 1))
+    solved = np.zeros(B, bool)
+    iterations = np.zeros(B, np.int64)
+    proved = np.zeros(B, np.int64)
+    _k.solve_many(_ipm._c_array(grid.ds, float), np.ascontiguousarray(sr.k, np.int64),
+                  np.ascontiguousarray(sr.p), np.ascontiguousarray(sr.q),
+                  np.ascontiguousarray(sr.rhs), fidx, np.ascontiguousarray(fval), reachable,
+                  float(options.tol), int(options.max_iter), _ipm._MARGIN, True, a, solved,
+                  iterations, proved)
+    a *= sr.sigma[:, None]
+    # make_result: the profile, its time
+    a = np.maximum(a, 0.0)
+    bb = np.diff(a, axis=1) / (2 * grid.ds)
+    root = np.sqrt(a)
+    den = root[:, :-1] + root[:, 1:]
+    with np.errstate(divide="ignore"):
+        dt = np.where(den > 0, 2 * np.diff(grid.s) / np.where(den > 0, den, 1.0), np.inf)
+    duration = np.cumsum(dt, axis=1)[:, -1]
+    solved &= np.isfinite(duration)
+
+    # the certificate (certify.check): the scheme's points, then the dense ones
+    i_s = np.concatenate([interval, np.arange(N)])
+    al_s = np.concatenate([alpha, np.full(N, 0.5)])
+    a_e = al_s * a[:, i_s] + (1 - al_s) * a[:, i_s + 1]
+    worst_grid = rows_s.ratios(a_e, bb[:, i_s]).max(axis=(1, 2))
+    v_scheme, _ = _values(rows_s, a_e, bb[:, i_s])
+    a_d = np.maximum(a[:, kd] + (a[:, kd + 1] - a[:, kd]) * ud, 0.0)
+    b_d = bb[:, kd]
+    v, lim = _values(rows_d, a_d, b_d)
+    worst_dense = rows_d.ratios(a_d, b_d).max(axis=(1, 2))
+    coarse = coarse_intervals(v_scheme, v, lim, kd, ud, N) & solved[:, None]
+    if coarse.any():  # resample the coarse intervals at N_DENSE points
+        pb, pk = np.nonzero(coarse)
+        u = np.linspace(0.0, 1.0, N_DENSE)
+        s_f = np.minimum(grid.s[pk, None] + grid.ds[pk, None] * u, grid.s[pk + 1, None])
+        a0, a1 = a[pb, pk][:, None], a[pb, pk + 1][:, None]
+        a_f = np.maximum(a0 + (a1 - a0) * u, 0.0).ravel()
+        b_f = np.repeat(bb[pb, pk], N_DENSE)
+        rows_f = limits.rows(PathData(batch, robot, s_f.ravel(), np.repeat(pb, N_DENSE)))
+        w_f = rows_f.ratios(a_f, b_f).max(axis=1) if rows_f.n_rows else np.zeros(a_f.size)
+        np.maximum.at(worst_dense, np.repeat(pb, N_DENSE), w_f)
+    worst = np.where(solved, np.maximum(worst_grid, worst_dense), np.nan)
+    settled = solved & (worst_grid <= 1 + GRID_TOL) & (worst_dense <= 1 + REFINE_TOL)
+    infeasible = {}
+    lead = (proved != _k.CORE_IPM) & reachable
+    if lead.any():
+        which = unmet_speed(sr, fidx, fval, N, lead)
+        names = ("boundary_speed[0]", "boundary_speed[1]")
+        for b in np.flatnonzero(which >= 0):
+            j = int(which[b])
+            name = names[0] if fidx[j] == 0 else names[1]
+            v = speeds[0] if fidx[j] == 0 else speeds[1]
+            infeasible[int(b)] = (f"infeasible: {name} = {v:.6g} m/s cannot be met: no "
+                                  f"motion on the neighbouring grid interval respects the "
+                                  f"limits at that speed")
+            settled[b] = True
+    return BatchResult(duration=np.where(settled & solved, duration, np.inf), settled=settled,
+                       iterations=iterations, worst=worst, infeasible=infeasible)
+
+
+#: the relative and absolute margins (a in units of sigma) by which :func:`unmet_speed`
+#: requires a test to fail or to pass, so that its answer is the one
+#: :func:`~toptour.topp.diagnose.explain_fixed` gives in the original units
+_CLEAR = (1e-7, 1e-9)
+
+
+def unmet_speed(sr, fidx, fval, N: int, candidates) -> np.ndarray:
+    """:func:`~toptour.topp.diagnose.explain_fixed`'s test, for a batch: per program, the
+    index into ``fidx`` of the first non-zero prescribed speed (in that function's order)
+    that the rows of a neighbouring interval rule out, or -1.
+
+    The test is exact and local: with ``a`` prescribed at one end of the interval (and at the
+    other, if prescribed there too), no value ``a >= 0`` at its other end meets every row.
+    It runs on the scaled rows ``sr`` (a positive rescaling of each row and of ``a``: the
+    same feasible set); a program where a test is within :data:`_CLEAR` of its threshold
+    before the first clear failure gets -1 (the caller solves it the general way).
+    """
+    B = sr.p.shape[0]
+    rel, ab = _CLEAR
+    fixed = np.full((B, N + 1), np.nan)
+    fixed[:, fidx] = fval
+    found = np.full(B, -1)
+    open_ = np.asarray(candidates, bool).copy()
+    for j, g in enumerate(fidx.tolist()):
+        for kk in (g - 1, g):
+            if not 0 <= kk < N:
+                continue
+            m = sr.k == kk
+            P, Q, H = sr.p[:, m], sr.q[:, m], sr.rhs[:, m]
+            cf, cfree, other = (P, Q, kk + 1) if g == kk else (Q, P, kk)
+            rhs = H - cf * fixed[:, g][:, None]
+            scale = np.maximum(np.abs(H), 1e-12)
+            of = fixed[:, other]
+            lo_x = np.where(np.isnan(of), 0.0, of)
+            hi_x = np.where(np.isnan(of), np.inf, of)
+            pos, neg = cfree > 0, cfree < 0
+            zero = ~(pos | neg)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                hi_x = np.minimum(hi_x, np.where(pos, rhs / cfree, np.inf).min(axis=1,
+                                                                              initial=np.inf))
+                lo_x = np.maximum(lo_x, np.where(neg, rhs / cfree, -np.inf).max(
+                    axis=1, initial=-np.inf))
+                gap = lo_x - hi_x * (1 + rel) - ab
+                near = lo_x - hi_x * (1 - rel) + ab
+            z = np.where(zero, rhs / scale, np.inf).min(axis=1, initial=np.inf)
+            clear = (z < -rel) | (gap > 0)
+            unclear = ~clear & ((z < rel) | (near > 0))
+            moving = fval[:, j] > 0
+            hit = open_ & clear & moving
+            found[hit] = j
+            open_ &= ~(hit | unclear | (clear & ~moving))
+    return found
+
+
+__all__ = ["BATCH_SCHEME", "BatchResult", "CubicBatch", "solve_batch", "unsupported"]

@@ -1,0 +1,128 @@
+"""Batched segment programs (topp.batch) against the general path, program by program."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import toptour
+from toptour.topp import batch
+from toptour.topp.registry import InnerSettings
+from toptour.tour.evaluator import WorkerState
+from toptour.tour.exact.segments import (
+    FREE,
+    MID,
+    _tuples,
+    segment_classes,
+    segment_coefficients,
+    solve_segment,
+    solve_segments,
+)
+from toptour.tour.nodes import NodeSet
+
+pytest.importorskip("numba")
+
+
+def _state(prob, n_grid=200, scheme=None, method="convex"):
+    inner = InnerSettings.create(method, n_grid, scheme)
+    return WorkerState(problem=prob, inner=inner, nodes=NodeSet.of(prob))
+
+
+def _items(prob, state, n, seed, count=None, speeds=None):
+    """``n`` random interior segment items of the problem's interior class."""
+    kind, c, v0, v1 = segment_classes(prob, state.inner.n_grid, False)[1]
+    if speeds is not None:
+        v0, v1 = speeds
+    tup = _tuples(state.nodes.point, 4)
+    pick = tup[np.random.default_rng(seed).choice(len(tup), n, replace=False)]
+    return [(MID, tuple(int(i) for i in t), count or c, v0, v1) for t in pick]
+
+
+def _general(state, items):
+    return [solve_segment(state, it) for it in items]
+
+
+CASES = {
+    "paper, free knots": dict(make=lambda: toptour.paper_example(elbow="both"), speeds=None),
+    "paper, 2 m/s": dict(make=lambda: toptour.paper_example(elbow="both", knot_speed=2.0),
+                         speeds=None),
+    "paper, 2 m/s then free": dict(make=lambda: toptour.paper_example(elbow="both"),
+                                   speeds=(2.0, FREE)),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_batch_answers_equal_the_general_path(case):
+    prob = CASES[case]["make"]()
+    state = _state(prob)
+    items = _items(prob, state, 120, seed=len(case), speeds=CASES[case]["speeds"])
+    ref = _general(state, items)
+    got = solve_segments(state, items)
+    assert [a.status for a in got] == [a.status for a in ref]
+    assert [a.message for a in got] == [a.message for a in ref]
+    d_ref = np.array([a.duration for a in ref])
+    d_got = np.array([a.duration for a in got])
+    fin = np.isfinite(d_ref)
+    assert fin.any()
+    assert np.array_equal(np.isfinite(d_got), fin)
+    assert np.max(np.abs(d_got[fin] - d_ref[fin]) / d_ref[fin]) < 1e-12
+    # and the batch itself settled nearly all of them (else this compares the general path
+    # with itself)
+    kind, _, count, v0, v1 = items[0]
+    P = state.nodes.q[np.array([it[1] for it in items])]
+    res = batch.solve_batch(prob.robot, prob.limits, segment_coefficients(kind, P), count,
+                            tuple(None if v == FREE else v for v in (v0, v1)))
+    assert res.settled.mean() > 0.9
+    if "2 m/s" in case:
+        assert res.infeasible, "the 2 m/s programs include infeasible ones"
+
+
+def test_batch_on_the_six_axis_arm_equals_the_general_path():
+    prob = toptour.six_axis_example()
+    state = _state(prob, n_grid=90)
+    items = _items(prob, state, 40, seed=3)
+    ref = _general(state, items)
+    got = solve_segments(state, items)
+    assert [a.status for a in got] == [a.status for a in ref]
+    d_ref = np.array([a.duration for a in ref])
+    d_got = np.array([a.duration for a in got])
+    fin = np.isfinite(d_ref)
+    assert fin.sum() >= 30
+    assert np.max(np.abs(d_got[fin] - d_ref[fin]) / d_ref[fin]) < 1e-12
+
+
+def test_what_the_batch_cannot_certify_goes_the_general_way():
+    """Two intervals a segment and a tight speed limit: the hull's quadratic model misses the
+    speed peaks, the certificate asks for dense rows, and the batch must leave those programs
+    to the general path (which mends them); the answers still agree."""
+    prob = toptour.paper_example(elbow="both")
+    prob = dataclasses.replace(prob, velocity_limit=2.0)
+    state = _state(prob, n_grid=20)
+    items = _items(prob, state, 60, seed=5, count=2)
+    kind, _, count, v0, v1 = items[0]
+    P = state.nodes.q[np.array([it[1] for it in items])]
+    res = batch.solve_batch(prob.robot, prob.limits, segment_coefficients(kind, P), count,
+                            (None, None))
+    assert (~res.settled).any()
+    assert res.settled.any()
+    ref = _general(state, items)
+    got = solve_segments(state, items)
+    assert [a.status for a in got] == [a.status for a in ref]
+    d_ref = np.array([a.duration for a in ref])
+    d_got = np.array([a.duration for a in got])
+    fin = np.isfinite(d_ref)
+    assert np.allclose(d_got[fin], d_ref[fin], rtol=1e-12)
+    refined = [solve_segment(state, it) for it, s in zip(items, res.settled, strict=True)
+               if not s]
+    assert any("optimal" in str(a.status) for a in refined)
+
+
+def test_unsupported_settings_take_the_general_path():
+    prob = toptour.paper_example(elbow="both")
+    assert batch.unsupported(prob.limits, "endpoints", _state(prob).inner.entry)
+    assert batch.unsupported(prob.limits, "hull", _state(prob, method="clarabel").inner.entry)
+    state = _state(prob, scheme="endpoints")
+    items = _items(prob, state, 10, seed=1)
+    assert solve_segments(state, items) == _general(state, items)
