@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import sys
 
 
 def plain(x):
@@ -40,3 +42,21 @@ def read_text(path, kind: str, what: str = "read") -> str:
     if "\x00" in text:
         raise ProblemError(f"{path}: holds NUL bytes: {kind}")
     return text
+
+
+def lazy_module(name: str):
+    """The module ``name``, its body run on first attribute access (importlib's LazyLoader).
+
+    For heavy imports that most runs never touch (``scipy.sparse``: ~140 ms at every worker
+    start, needed only by the Clarabel, CVXPY, RBF, sequential and shape code paths)."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.find_spec(name)
+    if spec is None:
+        raise ImportError(f"no module named {name!r}")
+    loader = importlib.util.LazyLoader(spec.loader)
+    spec.loader = loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    loader.exec_module(module)
+    return module

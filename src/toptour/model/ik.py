@@ -37,7 +37,6 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .._validate import as_choice, as_float_array, as_int, as_positive_float
 from ..errors import ProblemError
@@ -130,6 +129,8 @@ class _Target:
             return e, np.linalg.norm(e, axis=1), np.zeros(q.shape[0])
         R, p = self.robot.tool_pose(q)
         ep = p - self.p
+        from scipy.spatial.transform import Rotation  # imported here: ~140 ms
+
         eo = Rotation.from_matrix(R @ self.R.T).as_rotvec()
         return (np.concatenate([ep, self.w * eo], axis=1), np.linalg.norm(ep, axis=1),
                 np.linalg.norm(eo, axis=1))

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .._validate import as_float_array
 from ..errors import ProblemError
@@ -221,6 +220,8 @@ class CubicSplinePath(PiecewiseCubicPath):
         s = _check_knots(knots, Q.shape[0])
         if Q.shape[0] < 3 and bc_type == "not-a-knot":
             bc_type = "natural"
+        from scipy.interpolate import CubicSpline  # imported here: ~80 ms, rarely used
+
         spline = CubicSpline(s, Q, bc_type=bc_type)
         coeffs = np.transpose(spline.c[::-1], (1, 0, 2))  # (n_seg, 4, n), ascending powers
         super().__init__(knots=s, points=Q, coeffs=np.ascontiguousarray(coeffs))

@@ -43,8 +43,8 @@ from dataclasses import dataclass
 
 import clarabel
 import numpy as np
-import scipy.sparse as sp
 
+from .._util import lazy_module
 from ..topp.discretization import Discretization
 from ..topp.grid import Grid, grid_from_counts, make_grid
 from ..topp.registry import solve_discretization
@@ -53,6 +53,8 @@ from ..topp.scaling import ScaledRows
 from ..topp.scaling import row_weight as _row_weight
 from ..topp.solvers.clarabel_ import _STATUS, _ConePattern, _settings, _status_name
 from ..topp.timing import TimingProblem
+
+sp = lazy_module("scipy.sparse")
 
 _NO_BOUND = 1e29  # merged bound values at or above this stand for "no limit"
 #: Clarabel's gap and feasibility tolerance for trust-region steps (a model, checked by a

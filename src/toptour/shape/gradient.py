@@ -29,10 +29,12 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.sparse as sp
 
+from .._util import lazy_module
 from . import _inner
 from .families import Family, Theta
+
+sp = lazy_module("scipy.sparse")
 
 
 @dataclass(frozen=True)

@@ -23,9 +23,8 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import scipy.sparse as sp
 
-from .._util import plain
+from .._util import lazy_module, plain
 from .._validate import as_choice, as_permutation
 from ..errors import ProblemError
 from ..topp.result import Parameterization
@@ -42,6 +41,8 @@ from .families import (
     preset_knots,
 )
 from .gradient import theta_gradient, vjp
+
+sp = lazy_module("scipy.sparse")
 
 METHODS = ("trust-region", "lbfgs")
 

@@ -50,8 +50,8 @@ from dataclasses import dataclass
 
 import clarabel
 import numpy as np
-import scipy.sparse as sp
 
+from .._util import lazy_module
 from .._validate import as_choice, as_int, as_positive_float
 from ..constraints.base import FIRST_ORDER
 from ..constraints.third_order import q2_jump, third_order_rows
@@ -63,6 +63,8 @@ from .registry import InnerSolver, register
 from .result import SolverStats, Status
 from .scaling import typical_a
 from .smooth import END, QUAD, START, SmoothParameterization, SmoothProfile, dense_ratios
+
+sp = lazy_module("scipy.sparse")
 
 #: a dense point over a limit by more than this becomes an evaluation point
 MEND_TOL = 1e-4

@@ -30,14 +30,16 @@ from dataclasses import dataclass
 
 import clarabel
 import numpy as np
-import scipy.sparse as sp
 
+from ..._util import lazy_module
 from ..._validate import as_int, as_optional_limit
 from ..diagnose import explain_fixed, explain_static
 from ..discretization import SCHEMES
 from ..registry import InnerSolver, alias, register
 from ..result import SolverStats, Status, make_result
 from ..scaling import ScaledRows, scaled_rows
+
+sp = lazy_module("scipy.sparse")
 
 _CACHE_SIZE = 16
 

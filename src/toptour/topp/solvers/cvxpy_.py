@@ -14,14 +14,16 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
+from ..._util import lazy_module
 from ..._validate import as_int, as_optional_limit
 from ..discretization import SCHEMES
 from ..registry import InnerSolver, register
 from ..result import SolverStats, Status, make_result
 from ..scaling import ScaledRows, scaled_rows
 from .clarabel_ import status_of
+
+sp = lazy_module("scipy.sparse")
 
 _CACHE_SIZE = 16
 _cvx_problems: OrderedDict = OrderedDict()

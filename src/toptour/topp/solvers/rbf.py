@@ -58,8 +58,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
+from ..._util import lazy_module
 from ..._validate import as_choice, as_int, as_optional_limit, as_positive_float
 from ..certify import GRID_TOL, Certificate
 from ..grid import Grid, make_grid
@@ -67,6 +67,8 @@ from ..registry import InnerSolver, register
 from ..result import SolverStats, Status, make_result
 from ..scaling import typical_a as _typical_a
 from .cvxpy_ import clarabel_name
+
+sp = lazy_module("scipy.sparse")
 
 SCHEME = "rbf-grid"
 SOLVERS = ("cvxpy", "slsqp")
