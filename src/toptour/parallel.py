@@ -21,6 +21,7 @@ the pool is started from the main thread).
 
 from __future__ import annotations
 
+import itertools
 import math
 import multiprocessing as mp
 import os
@@ -257,6 +258,24 @@ class Executor:
             for fut in futures:
                 fut.cancel()
         return out
+
+    def map_chunks(self, fn, items, size: int | None = None, chunks_per_worker: int = 1,
+                   on_done=None) -> list:
+        """``fn(state, chunk)`` over consecutive chunks of ``items``, each call returning one
+        result per item of its chunk; the results flattened, in order. For tasks that work on
+        many items at once (:mod:`toptour.topp.batch`). Chunks of ``size`` items, or by
+        default ``chunks_per_worker`` per worker; ``on_done(n)`` with the items done so far."""
+        items = list(items)
+        if not items:
+            return []
+        if size is None:
+            size = math.ceil(len(items) / (max(self.workers, 1) * max(1, chunks_per_worker)))
+        size = max(1, int(size))
+        chunks = [items[i:i + size] for i in range(0, len(items), size)]
+        ends = list(itertools.accumulate(len(c) for c in chunks))
+        tick = None if on_done is None else (lambda n: on_done(ends[n - 1]))
+        parts = self.map(fn, chunks, chunks_per_worker=chunks_per_worker, on_chunk=tick)
+        return [r for part in parts for r in part]
 
     def stream(self, fn, items, max_pending: int | None = None):
         """Yield ``(index, fn(state, item))`` as each completes; at most ``max_pending``

@@ -9,14 +9,17 @@ import pytest
 
 import toptour
 from toptour.topp import batch
+from toptour.topp.grid import make_grid
 from toptour.topp.registry import InnerSettings
 from toptour.tour.evaluator import WorkerState
 from toptour.tour.exact.segments import (
     FREE,
     MID,
     _tuples,
+    segment_batch,
     segment_classes,
     segment_coefficients,
+    segment_prescribed,
     solve_segment,
     solve_segments,
 )
@@ -72,8 +75,9 @@ def test_batch_answers_equal_the_general_path(case):
     # with itself)
     kind, _, count, v0, v1 = items[0]
     P = state.nodes.q[np.array([it[1] for it in items])]
-    res = batch.solve_batch(prob.robot, prob.limits, segment_coefficients(kind, P), count,
-                            tuple(None if v == FREE else v for v in (v0, v1)))
+    res = batch.solve_batch(prob.robot, prob.limits, segment_batch(segment_coefficients(kind, P)),
+                            make_grid(np.array([0.0, 1.0]), count),
+                            segment_prescribed(count, v0, v1))
     assert res.settled.mean() > 0.9
     if "2 m/s" in case:
         assert res.infeasible, "the 2 m/s programs include infeasible ones"
@@ -103,8 +107,9 @@ def test_what_the_batch_cannot_certify_goes_the_general_way():
     items = _items(prob, state, 60, seed=5, count=2)
     kind, _, count, v0, v1 = items[0]
     P = state.nodes.q[np.array([it[1] for it in items])]
-    res = batch.solve_batch(prob.robot, prob.limits, segment_coefficients(kind, P), count,
-                            (None, None))
+    res = batch.solve_batch(prob.robot, prob.limits, segment_batch(segment_coefficients(kind, P)),
+                            make_grid(np.array([0.0, 1.0]), count),
+                            segment_prescribed(count, v0, v1))
     assert (~res.settled).any()
     assert res.settled.any()
     ref = _general(state, items)
@@ -126,3 +131,69 @@ def test_unsupported_settings_take_the_general_path():
     state = _state(prob, scheme="endpoints")
     items = _items(prob, state, 10, seed=1)
     assert solve_segments(state, items) == _general(state, items)
+
+
+# -- whole orders (tour.evaluator.solve_tours) ----------------------------------------------------
+#: orders of the paper example known feasible with 2 m/s knot speeds
+KNOT_FEASIBLE = ([4, 3, 7, 2, 9, 10, 8, 5, 0, 6, 1], [4, 3, 5, 9, 10, 8, 0, 7, 1, 2, 6])
+
+TOUR_CASES = {
+    "paper, rest": lambda: toptour.paper_example(),
+    "paper, 2 m/s": lambda: toptour.paper_example(knot_speed=2.0),
+    "paper, both elbows": lambda: toptour.paper_example(elbow="both"),
+    "six-axis": lambda: toptour.six_axis_example(),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TOUR_CASES))
+def test_batched_orders_equal_the_general_path(case):
+    from toptour.tour.evaluator import solve_tour, solve_tours
+
+    prob = TOUR_CASES[case]()
+    n_grid = 90 if case == "six-axis" else 200
+    state = _state(prob, n_grid=n_grid)
+    rng = np.random.default_rng(7)
+    tours = [state.nodes.random_tour(rng) for _ in range(16)]
+    if "2 m/s" in case:
+        tours += [tuple(o) for o in KNOT_FEASIBLE]
+    ref = [solve_tour(state, t) for t in tours]
+    got = solve_tours(state, tours)
+    assert [a.status for a in got] == [a.status for a in ref]
+    assert [a.message for a in got] == [a.message for a in ref]
+    d_ref = np.array([a.duration for a in ref])
+    d_got = np.array([a.duration for a in got])
+    fin = np.isfinite(d_ref)
+    assert fin.any()
+    assert np.array_equal(np.isfinite(d_got), fin)
+    assert np.max(np.abs(d_got[fin] - d_ref[fin]) / d_ref[fin]) < 1e-12
+    # the batch settled most of them itself
+    from toptour.topp.grid import make_grid as grid_of
+
+    timings = [prob.timing(*state.nodes.split(t)) for t in tours]
+    grid = grid_of(timings[0].path.knots, n_grid)
+    res = batch.solve_batch(prob.robot, prob.limits,
+                            batch.CubicBatch(np.stack([t.path.coeffs for t in timings]),
+                                             timings[0].path.knots),
+                            grid, timings[0].prescribed_speeds(grid))
+    assert res.settled.mean() > 0.8
+    assert batch.unsupported(prob.limits, state.inner.scheme, state.inner.entry) is None
+
+
+def test_orders_whose_path_leaves_the_position_limits_take_the_general_path():
+    """Joint limits just outside the task points: some paths overshoot them between points
+    (infeasible, with the joint named), others stay inside; batch and general path agree."""
+    from toptour.constraints.limits import PositionLimit
+    from toptour.tour.evaluator import solve_tour, solve_tours
+
+    base = toptour.paper_example()
+    lo, hi = base.points.min(axis=0) - 0.02, base.points.max(axis=0) + 0.02
+    prob = dataclasses.replace(base, constraints=(PositionLimit(lo, hi),))
+    state = _state(prob)
+    rng = np.random.default_rng(2)
+    tours = [state.nodes.random_tour(rng) for _ in range(20)]
+    ref = [solve_tour(state, t) for t in tours]
+    got = solve_tours(state, tours)
+    assert [a.status for a in got] == [a.status for a in ref]
+    assert [a.message for a in got] == [a.message for a in ref]
+    msgs = [a.message for a in ref if "position limit" in a.message]
+    assert msgs and len(msgs) < len(tours)

@@ -386,3 +386,13 @@ def test_a_row_without_coefficients_is_no_line():
         assert mine.status == ref.status == ("infeasible" if torque < 59 else "optimal")
         if ref.success:
             assert mine.duration == pytest.approx(ref.duration, rel=1e-7)
+
+
+def test_warm_up_leaves_every_kernel_in_the_on_disk_cache(monkeypatch):
+    from toptour.topp.solvers import ipm
+
+    ipm.warm_up()
+    assert ipm.kernels_cached()
+    # a kernel the cache cannot hold (not a numba function) is never called cached
+    monkeypatch.setattr(ipm, "_ENTRY_KERNELS", ipm._ENTRY_KERNELS + ("HAVE_NUMBA",))
+    assert not ipm.kernels_cached()

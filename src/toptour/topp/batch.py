@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -33,7 +34,6 @@ from ..constraints.base import PATH_ONLY, PathData
 from ..model.path import cubic_derivatives
 from .certify import DENSE_U, GRID_TOL, N_DENSE, _values, coarse_intervals, dense_samples
 from .discretization import evaluation_points, scheme_arrays
-from .grid import make_grid
 from .registry import REFINE_TOL
 from .scaling import scaled_arrays
 from .solvers import _ipm_kernels as _k
@@ -46,28 +46,53 @@ BATCH_SCHEME = "hull"
 
 @dataclass(frozen=True, eq=False)
 class CubicBatch:
-    """``B`` one-piece cubic paths ``q_b(s) = sum_j coeffs[b, j] s^j``, s in [0, 1].
+    """``B`` piecewise cubic paths on the same knots, as one path of ``B * S`` pieces.
 
-    It reads like a path to :class:`~toptour.constraints.base.PathData`: ``evaluate(s,
-    segment)`` with ``segment`` the program index ``b`` of each point.
+    It reads like a path to :class:`~toptour.constraints.base.PathData`:
+    ``evaluate(s, segment)`` with ``segment`` the flat piece index ``b * S + j`` of each point
+    (:meth:`piece`), evaluated as :meth:`PiecewiseCubicPath.evaluate` does (``t = s -
+    knots[j]``, the same arithmetic).
 
     Parameters
     ----------
-    coeffs : array (B, 4, n)
-        Joint-space coefficients (rad).
+    coeffs : array (B, S, 4, n)
+        Coefficients of each path's pieces in ``t = s - knots[j]`` (rad).
+    knots : array (S + 1,)
     """
 
     coeffs: np.ndarray
+    knots: np.ndarray
+
+    @property
+    def n_pieces(self) -> int:
+        return self.coeffs.shape[1]
+
+    def piece(self, b, segment) -> np.ndarray:
+        """Flat piece index of segment ``segment`` of path ``b``."""
+        return np.asarray(b) * self.n_pieces + np.asarray(segment)
 
     @cached_property
     def _columns(self) -> tuple[np.ndarray, ...]:
-        return tuple(np.ascontiguousarray(self.coeffs[:, j]) for j in range(4))
+        c = self.coeffs.reshape((-1,) + self.coeffs.shape[2:])
+        return tuple(np.ascontiguousarray(c[:, j]) for j in range(4))
+
+    @cached_property
+    def _left(self) -> np.ndarray:
+        return np.tile(np.asarray(self.knots, dtype=float)[:-1], self.coeffs.shape[0])
+
+    def path(self, b: int):
+        """Path ``b`` as the path-only limits read it (``knots``, ``coeffs``, ``points``)."""
+        c = self.coeffs[b]
+        h = self.knots[-1] - self.knots[-2]
+        end = c[-1, 0] + h * (c[-1, 1] + h * (c[-1, 2] + h * c[-1, 3]))
+        return SimpleNamespace(knots=self.knots, coeffs=c,
+                               points=np.concatenate([c[:, 0], end[None]]))
 
     def evaluate(self, s, segment, side: str = "right"):
-        """``q, q', q''`` (each (K, n)) at ``s`` (K,) on programs ``segment`` (K,)."""
+        """``q, q', q''`` (each (K, n)) at ``s`` (K,) on flat pieces ``segment`` (K,)."""
         seg = np.asarray(segment)
-        return cubic_derivatives(*(c[seg] for c in self._columns),
-                                 np.asarray(s, dtype=float)[:, None])
+        t = (np.asarray(s, dtype=float) - self._left[seg])[:, None]
+        return cubic_derivatives(*(c[seg] for c in self._columns), t)
 
 
 def unsupported(limits, scheme: str, entry) -> str | None:
@@ -76,8 +101,8 @@ def unsupported(limits, scheme: str, entry) -> str | None:
         return f"scheme {scheme!r} (the batch discretizes {BATCH_SCHEME!r})"
     if entry.name != "ipm" or not _ipm.FAST:
         return f"inner solver {entry.name!r} (the batch runs the compiled ipm)"
-    if limits.of_order(PATH_ONLY, 3):
-        return "path-only or third-order limits"
+    if limits.of_order(3):
+        return "third-order limits"
     if not limits.timing_constraints:
         return "no limits"
     return None
@@ -110,42 +135,47 @@ class BatchResult:
     infeasible: dict
 
 
-def _fixed(robot, batch, grid, speeds):
-    """Prescribed ``a`` (1/s^2): grid indices (F,), values (B, F), and which programs can
-    reach their prescribed speeds (B,) (:meth:`TimingProblem.fixed_speeds`)."""
+def _fixed(robot, batch, grid, prescribed):
+    """Prescribed ``a`` (1/s^2) as :meth:`TimingProblem.fixed_speeds` gives them: grid
+    indices (F,), values (B, F), and which programs can reach their prescribed speeds (B,)."""
+    index, speeds, _ = prescribed
     B = batch.coeffs.shape[0]
-    index, values = [], []
+    index = np.asarray(index, dtype=np.int64)
+    speeds = np.asarray(speeds, dtype=float)
+    value = np.zeros((B, index.size))
     ok = np.ones(B, bool)
-    for gi, v in zip((0, grid.n_intervals), speeds, strict=True):
-        if v is None:
-            continue
-        index.append(gi)
-        if v <= 0:
-            values.append(np.zeros(B))
-            continue
-        q, dq, _ = batch.evaluate(np.full(B, grid.s[gi]), np.arange(B))
-        factor = np.linalg.norm(np.einsum("kdn,kn->kd", robot.jacobian(q), dq), axis=1)
+    moving = np.flatnonzero(speeds > 0)
+    if moving.size:
+        s = grid.s[index[moving]]
+        seg = np.clip(np.searchsorted(batch.knots, s, side="right") - 1, 0, batch.n_pieces - 1)
+        bb = np.repeat(np.arange(B), moving.size)
+        q, dq, _ = batch.evaluate(np.tile(s, B), batch.piece(bb, np.tile(seg, B)))
+        factor = np.linalg.norm(np.einsum("kdn,kn->kd", robot.jacobian(q), dq),
+                                axis=1).reshape(B, moving.size)
         stuck = factor < _TINY_TOOL_FACTOR
-        ok &= ~stuck
-        values.append(np.where(stuck, 0.0, (v / np.where(stuck, 1.0, factor)) ** 2))
-    value = np.stack(values, axis=1) if values else np.zeros((B, 0))
-    return np.asarray(index, dtype=np.int64), value, ok
+        ok &= ~stuck.any(axis=1)
+        value[:, moving] = np.where(stuck, 0.0, (speeds[moving] / np.where(stuck, 1.0,
+                                                                           factor)) ** 2)
+    return index, value, ok
 
 
-def solve_batch(robot, limits, coeffs, count: int, speeds, options=None) -> BatchResult:
-    """Time ``B`` one-piece programs on one grid of ``count`` intervals (hull scheme, ipm).
+def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
+                options=None) -> BatchResult:
+    """Time ``B`` paths on one grid (hull scheme, ipm), as the general path would.
 
     Parameters
     ----------
     robot : Robot
     limits : Limits
-        Without path-only or third-order limits (:func:`unsupported`).
-    coeffs : array (B, 4, n)
-        Each program's cubic in s in [0, 1] (rad).
-    count : int
-        Grid intervals.
-    speeds : (v0, v1)
-        Tool speed (m/s) prescribed at s = 0 and s = 1, or None where free.
+        Without third-order limits (:func:`unsupported`); a path that breaks a path-only limit
+        (joint positions) is left unsettled.
+    paths : CubicBatch
+        The paths (rad), on the grid's knots.
+    grid : Grid
+        The grid of every path (:func:`~toptour.topp.grid.make_grid` on ``paths.knots``).
+    prescribed : (index, speeds, names)
+        Grid indices (F,) with a prescribed tool speed, the speeds (m/s) and what prescribes
+        each (``"boundary_speed[0]"``, ...), as :meth:`TimingProblem.prescribed_speeds` gives.
     options : IpmOptions, optional
 
     Returns
@@ -153,23 +183,25 @@ def solve_batch(robot, limits, coeffs, count: int, speeds, options=None) -> Batc
     BatchResult
     """
     options = _ipm.IpmOptions() if options is None else options
-    coeffs = np.asarray(coeffs, dtype=float)
-    B = coeffs.shape[0]
-    grid = make_grid(np.array([0.0, 1.0]), int(count))
+    B = paths.coeffs.shape[0]
     N = grid.n_intervals
-    interval, alpha, s_eval, _ = evaluation_points(grid, BATCH_SCHEME)
-    kd, ud, s_d, _, _, _ = dense_samples(grid, np.zeros(N + 1), np.zeros(N), u=DENSE_U)
+    interval, alpha, s_eval, seg_eval = evaluation_points(grid, BATCH_SCHEME)
+    kd, ud, s_d, seg_d, _, _ = dense_samples(grid, np.zeros(N + 1), np.zeros(N), u=DENSE_U)
     sig = np.concatenate([s_eval, s_d])
+    seg = np.concatenate([seg_eval, seg_d])
     K1, K = s_eval.size, s_eval.size + s_d.size
-    batch = CubicBatch(coeffs)
+    batch = paths
     rows = limits.rows(PathData(batch, robot, np.tile(sig, B),
-                                np.repeat(np.arange(B), K))).batched(B)
+                                batch.piece(np.repeat(np.arange(B), K), np.tile(seg, B))))
+    rows = rows.batched(B)
     rows_s, rows_d = rows.take(slice(0, K1)), rows.take(slice(K1, None))
     sa = scheme_arrays(rows_s, grid, BATCH_SCHEME, interval, alpha)
     sr = scaled_arrays(sa.interval, sa.P, sa.Q, sa.lo, sa.hi, sa.bound_interval, sa.bound_P,
                        sa.bound_Q, sa.bound_hi, sa.scale)
-    fidx, fval, reachable = _fixed(robot, batch, grid, speeds)
+    fidx, fval, reachable = _fixed(robot, batch, grid, prescribed)
     fval = fval / sr.sigma[:, None]
+    if limits.of_order(PATH_ONLY):  # a path that leaves them: the general path says where
+        reachable &= ~np.array([bool(limits.path_violation(batch.path(b))) for b in range(B)])
 
     a = np.zeros((B, N + 1))
     solved = np.zeros(B, bool)
@@ -209,7 +241,8 @@ def solve_batch(robot, limits, coeffs, count: int, speeds, options=None) -> Batc
         a0, a1 = a[pb, pk][:, None], a[pb, pk + 1][:, None]
         a_f = np.maximum(a0 + (a1 - a0) * u, 0.0).ravel()
         b_f = np.repeat(bb[pb, pk], N_DENSE)
-        rows_f = limits.rows(PathData(batch, robot, s_f.ravel(), np.repeat(pb, N_DENSE)))
+        rows_f = limits.rows(PathData(batch, robot, s_f.ravel(),
+                                      np.repeat(batch.piece(pb, grid.segment[pk]), N_DENSE)))
         w_f = rows_f.ratios(a_f, b_f).max(axis=1) if rows_f.n_rows else np.zeros(a_f.size)
         np.maximum.at(worst_dense, np.repeat(pb, N_DENSE), w_f)
     worst = np.where(solved, np.maximum(worst_grid, worst_dense), np.nan)
@@ -218,11 +251,10 @@ def solve_batch(robot, limits, coeffs, count: int, speeds, options=None) -> Batc
     lead = (proved != _k.CORE_IPM) & reachable
     if lead.any():
         which = unmet_speed(sr, fidx, fval, N, lead)
-        names = ("boundary_speed[0]", "boundary_speed[1]")
+        _, speeds, names = prescribed
         for b in np.flatnonzero(which >= 0):
             j = int(which[b])
-            name = names[0] if fidx[j] == 0 else names[1]
-            v = speeds[0] if fidx[j] == 0 else speeds[1]
+            name, v = names[j], float(speeds[j])
             infeasible[int(b)] = (f"infeasible: {name} = {v:.6g} m/s cannot be met: no "
                                   f"motion on the neighbouring grid interval respects the "
                                   f"limits at that speed")

@@ -88,9 +88,9 @@ class TimingProblem:
         return np.linalg.norm(np.einsum("kdn,kn->kd", self.robot.jacobian(q), dq), axis=1)
 
     # -- discretization ---------------------------------------------------------------------
-    def fixed_speeds(self, grid: Grid):
-        """Grid indices with prescribed ``a``, its values (1/s^2), a reason if impossible, and
-        the name of each prescribed point."""
+    def prescribed_speeds(self, grid: Grid):
+        """Grid indices (F,) with a prescribed tool speed, the speeds (m/s, F) and the name
+        of each prescribed point (``"boundary_speed[0]"``, ``"knot_speed[2] (at order[3])"``)."""
         kidx = grid.knot_index
         speeds = [self.boundary_speed[0]]
         index = [kidx[0]]
@@ -103,8 +103,12 @@ class TimingProblem:
         speeds.append(self.boundary_speed[1])
         index.append(kidx[-1])
         names.append("boundary_speed[1]")
-        index = np.asarray(index, dtype=int)
-        speeds = np.asarray(speeds, dtype=float)
+        return np.asarray(index, dtype=int), np.asarray(speeds, dtype=float), tuple(names)
+
+    def fixed_speeds(self, grid: Grid):
+        """Grid indices with prescribed ``a``, its values (1/s^2), a reason if impossible, and
+        the name of each prescribed point."""
+        index, speeds, names = self.prescribed_speeds(grid)
         factor = self.tool_speed_factor(grid.s[index])
         value = np.zeros_like(speeds)
         moving = speeds > 0

@@ -63,6 +63,47 @@ def solve_tour(state: WorkerState, tour) -> Answer:
         return Answer(float("inf"), Status.INVALID, f"{type(exc).__name__}: {exc}")
 
 
+def solve_tours(state: WorkerState, tours) -> list[Answer]:
+    """Worker task: the :class:`Answer` of each tour of a chunk, as :func:`solve_tour` gives it.
+
+    Tours whose paths share their knots (the paper's uniform knots: all of them) are timed
+    together by :func:`toptour.topp.batch.solve_batch`; what it does not settle, and every
+    tour where the batch does not apply (another scheme or solver, path-only or third-order
+    limits, a path of higher degree), goes through :func:`solve_tour`.
+    """
+    from ..topp import batch
+    from ..topp.grid import make_grid, resolve_n_grid
+
+    prob, inner = state.problem, state.inner
+    out: list = [None] * len(tours)
+    if (batch.unsupported(prob.limits, inner.scheme, inner.entry) is None
+            and hasattr(prob, "timing")):
+        groups: dict = {}
+        for i, tour in enumerate(tours):
+            try:
+                timing = prob.timing(*state.nodes.split(tour))
+            except ToptourError:
+                continue  # solve_tour reports it
+            if timing.path.coeffs.shape[1] == 4:
+                groups.setdefault(timing.path.knots.tobytes(), []).append((i, timing))
+        n_grid = resolve_n_grid(prob.n_points - 1, inner.n_grid)
+        opts = inner.entry.make_options(inner.option_dict)
+        for members in groups.values():
+            first = members[0][1]
+            grid = make_grid(first.path.knots, n_grid)
+            paths = batch.CubicBatch(np.stack([t.path.coeffs for _, t in members]),
+                                     first.path.knots)
+            res = batch.solve_batch(prob.robot, prob.limits, paths, grid,
+                                    first.prescribed_speeds(grid), opts)
+            for j in np.flatnonzero(res.settled):
+                msg = res.infeasible.get(int(j))
+                out[members[j][0]] = (
+                    Answer(float(res.duration[j]), Status.OPTIMAL, "optimal") if msg is None
+                    else Answer(float("inf"), Status.INFEASIBLE, msg))
+    return [a if a is not None else solve_tour(state, t) for a, t in zip(out, tours,
+                                                                         strict=True)]
+
+
 class Evaluator:
     """Evaluates tours (node sequences) with a cache, counting requests and failures.
 
@@ -117,7 +158,7 @@ class Evaluator:
         new = list(dict.fromkeys(k for k in keys if k not in self.cache))
         if new:
             t0 = time.perf_counter()
-            answers = self.executor.map(solve_tour, new)
+            answers = self.executor.map_chunks(solve_tours, new)
             self.solve_time += time.perf_counter() - t0
             for k, ans in zip(new, answers, strict=True):
                 ans = Answer(*ans)

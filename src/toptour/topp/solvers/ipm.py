@@ -409,9 +409,31 @@ def solve_discretization(disc, options: IpmOptions = IpmOptions()):
                        extra={"backend": "ipm", "ipm": res, "duals": res.y})
 
 
+#: the kernels :func:`warm_up` compiles (their callees are compiled and cached with them;
+#: ``farkas``, for infeasible programs, is compiled where first needed)
+_ENTRY_KERNELS = ("prepare", "backward", "compact", "setup", "ipm", "finish", "kkt",
+                  "solve_many")
+
+
+def kernels_cached() -> bool:
+    """Whether numba's on-disk cache holds compiled code of the current kernel source for
+    every kernel Python calls (read from numba's cache index, whose entries are dropped when
+    the source changes); False whenever that cannot be told."""
+    try:
+        return all(bool(getattr(_k, name)._cache._cache_file._load_index())
+                   for name in _ENTRY_KERNELS)
+    except Exception:  # noqa: BLE001 - numba internals: any doubt means "compile"
+        return False
+
+
 def warm_up() -> None:
-    """Compile (or load from numba's on-disk cache) the kernels on a two-interval problem, so
-    that worker processes started afterwards load them instead of compiling in parallel."""
+    """Compile the kernels on a two-interval problem unless numba's on-disk cache already
+    holds them (:func:`kernels_cached`), so that worker processes started afterwards load
+    them instead of compiling in parallel. With a warm cache it does nothing: each worker
+    loads the kernels itself (~0.3 s, in parallel), and the main process does not spend that
+    time first."""
+    if kernels_cached():
+        return
     ds = np.array([0.5, 0.5])
     k, p, q, r = np.array([0, 1]), np.array([1.0, 0.0]), np.array([0.0, 1.0]), np.ones(2)
     fixed = np.array([0, 2])

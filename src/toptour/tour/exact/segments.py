@@ -106,6 +106,23 @@ def solve_segment(state: WorkerState, item) -> Answer:
     return Answer.of(r)
 
 
+_UNIT = np.array([0.0, 1.0])
+
+
+def segment_batch(coeffs) -> batch.CubicBatch:
+    """Segment programs' cubics ``coeffs`` (B, 4, n) in sigma as one-piece paths on [0, 1]."""
+    return batch.CubicBatch(np.asarray(coeffs, dtype=float)[:, None], _UNIT)
+
+
+def segment_prescribed(count: int, v0: float, v1: float):
+    """The prescribed speeds of a segment program (:func:`segment_discretization`): each end
+    whose speed is not ``FREE``, as (grid index, m/s, name)."""
+    ends = [(0, v0, "boundary_speed[0]"), (count, v1, "boundary_speed[1]")]
+    keep = [(i, max(v, 0.0), n) for i, v, n in ends if v != FREE]
+    return (np.array([k[0] for k in keep], dtype=int), np.array([k[1] for k in keep]),
+            tuple(k[2] for k in keep))
+
+
 def solve_segments(state: WorkerState, items) -> list[Answer]:
     """Worker task: the :class:`Answer` of each segment of a chunk (as :func:`solve_segment`).
 
@@ -127,9 +144,9 @@ def solve_segments(state: WorkerState, items) -> list[Answer]:
                 stop += 1
             P = state.nodes.q[np.array([it[1] for it in items[start:stop]])]
             res = batch.solve_batch(state.problem.robot, limits,
-                                    segment_coefficients(kind, P), count,
-                                    tuple(None if v == FREE else max(v, 0.0)
-                                          for v in (v0, v1)), opts)
+                                    segment_batch(segment_coefficients(kind, P)),
+                                    make_grid(_UNIT, count), segment_prescribed(count, v0, v1),
+                                    opts)
             for i in np.flatnonzero(res.settled):
                 msg = res.infeasible.get(int(i))
                 out[start + i] = (Answer(float(res.duration[i]), Status.OPTIMAL, "optimal")

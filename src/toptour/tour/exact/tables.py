@@ -55,12 +55,8 @@ def map_segments(executor, items, chunks_per_worker: int = 4, on_done=None) -> l
     """:func:`~.segments.solve_segment` of every item, in order, through the executor in
     batches of :data:`SEGMENT_BATCH` (:func:`~.segments.solve_segments`); ``on_done(n)``
     with the items done so far, after each chunk."""
-    batches = [items[i:i + SEGMENT_BATCH] for i in range(0, len(items), SEGMENT_BATCH)]
-    done = np.cumsum([len(b) for b in batches])
-    tick = None if on_done is None else (lambda n: on_done(int(done[n - 1])))
-    parts = executor.map(solve_segments, batches, chunks_per_worker=chunks_per_worker,
-                         on_chunk=tick)
-    return [a for part in parts for a in part]
+    return executor.map_chunks(solve_segments, items, size=SEGMENT_BATCH,
+                               chunks_per_worker=chunks_per_worker, on_done=on_done)
 
 
 def build_tables(evaluator, free_knots: bool, progress=None, budget=None):
