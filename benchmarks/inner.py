@@ -90,6 +90,26 @@ def uncertified_solver(method: str, scheme: str):
     return run
 
 
+def batched_per_order(prob, orders, N, reps):
+    """Median time per order (s) when all ``orders`` are timed in one call (the worker task
+    of a search, :func:`toptour.tour.evaluator.solve_tours`: :mod:`toptour.topp.batch`), and
+    the durations."""
+    from toptour.topp.registry import InnerSettings
+    from toptour.tour.evaluator import WorkerState, solve_tours
+    from toptour.tour.nodes import NodeSet
+
+    state = WorkerState(problem=prob, inner=InnerSettings.create("convex", N, "hull"),
+                        nodes=NodeSet.of(prob))
+    tours = [tuple(int(i) for i in o) for o in orders]
+    solve_tours(state, tours)  # warm-up
+    per = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        answers = solve_tours(state, tours)
+        per.append((time.perf_counter() - t0) / len(tours))
+    return statistics.median(per), np.array([a.duration for a in answers])
+
+
 class DynamicsTimer:
     """Wraps a robot's ``path_dynamics`` and ``inverse_dynamics`` to add up their time (s)."""
 
@@ -232,6 +252,14 @@ def main(argv=None):
             share = f" {dyn[name] / sum(times[name]):14.1%} |" if six else ""
             print(f"| {name:32s} | {med:9.2f} | {med / (ref * 1e3):8.2f} | "
                   f"{np.median(rel):+.2e} / {np.max(np.abs(rel)):.2e}        |" + share)
+        per, T_b = batched_per_order(prob, use, N, args.reps)
+        T_d = np.array(durs["toptour convex (hull, default)"][:len(use)])
+        fin = np.isfinite(T_d)
+        diff = np.max(np.abs(T_b[fin] / T_d[fin] - 1)) if fin.any() else 0.0
+        same = bool(np.array_equal(np.isfinite(T_b), fin))
+        print(f"default, the {len(use)} orders timed in one call (a search worker's task, "
+              f"toptour.topp.batch): {per * 1e3:.2f} ms per order = {per / ref:.2f}x toppra; "
+              f"T vs one at a time: max rel diff {diff:.1e}, same feasibility: {same}")
     if len(args.n_grid) >= 2:
         logn = np.log(np.array(args.n_grid, dtype=float))
         print(f"\nfitted exponent p of time ~ N^p over N = {args.n_grid[0]}..{args.n_grid[-1]}:")

@@ -47,6 +47,20 @@ def _general(state, items):
     return [solve_segment(state, it) for it in items]
 
 
+def assert_same_answers(got, ref, messages: bool = True) -> int:
+    """Same status (and message) per item, T equal to 1e-12 relative; the feasible count."""
+    assert [a.status for a in got] == [a.status for a in ref]
+    if messages:
+        assert [a.message for a in got] == [a.message for a in ref]
+    d_ref = np.array([a.duration for a in ref])
+    d_got = np.array([a.duration for a in got])
+    fin = np.isfinite(d_ref)
+    assert fin.any()
+    assert np.array_equal(np.isfinite(d_got), fin)
+    assert np.max(np.abs(d_got[fin] - d_ref[fin]) / d_ref[fin]) < 1e-12
+    return int(fin.sum())
+
+
 CASES = {
     "paper, free knots": dict(make=lambda: toptour.paper_example(elbow="both"), speeds=None),
     "paper, 2 m/s": dict(make=lambda: toptour.paper_example(elbow="both", knot_speed=2.0),
@@ -63,14 +77,7 @@ def test_batch_answers_equal_the_general_path(case):
     items = _items(prob, state, 120, seed=len(case), speeds=CASES[case]["speeds"])
     ref = _general(state, items)
     got = solve_segments(state, items)
-    assert [a.status for a in got] == [a.status for a in ref]
-    assert [a.message for a in got] == [a.message for a in ref]
-    d_ref = np.array([a.duration for a in ref])
-    d_got = np.array([a.duration for a in got])
-    fin = np.isfinite(d_ref)
-    assert fin.any()
-    assert np.array_equal(np.isfinite(d_got), fin)
-    assert np.max(np.abs(d_got[fin] - d_ref[fin]) / d_ref[fin]) < 1e-12
+    assert_same_answers(got, ref)
     # and the batch itself settled nearly all of them (else this compares the general path
     # with itself)
     kind, _, count, v0, v1 = items[0]
@@ -87,14 +94,7 @@ def test_batch_on_the_six_axis_arm_equals_the_general_path():
     prob = toptour.six_axis_example()
     state = _state(prob, n_grid=90)
     items = _items(prob, state, 40, seed=3)
-    ref = _general(state, items)
-    got = solve_segments(state, items)
-    assert [a.status for a in got] == [a.status for a in ref]
-    d_ref = np.array([a.duration for a in ref])
-    d_got = np.array([a.duration for a in got])
-    fin = np.isfinite(d_ref)
-    assert fin.sum() >= 30
-    assert np.max(np.abs(d_got[fin] - d_ref[fin]) / d_ref[fin]) < 1e-12
+    assert assert_same_answers(solve_segments(state, items), _general(state, items)) >= 30
 
 
 def test_what_the_batch_cannot_certify_goes_the_general_way():
@@ -112,13 +112,7 @@ def test_what_the_batch_cannot_certify_goes_the_general_way():
                             segment_prescribed(count, v0, v1))
     assert (~res.settled).any()
     assert res.settled.any()
-    ref = _general(state, items)
-    got = solve_segments(state, items)
-    assert [a.status for a in got] == [a.status for a in ref]
-    d_ref = np.array([a.duration for a in ref])
-    d_got = np.array([a.duration for a in got])
-    fin = np.isfinite(d_ref)
-    assert np.allclose(d_got[fin], d_ref[fin], rtol=1e-12)
+    assert_same_answers(solve_segments(state, items), _general(state, items))
     refined = [solve_segment(state, it) for it, s in zip(items, res.settled, strict=True)
                if not s]
     assert any("optimal" in str(a.status) for a in refined)
@@ -158,14 +152,7 @@ def test_batched_orders_equal_the_general_path(case):
         tours += [tuple(o) for o in KNOT_FEASIBLE]
     ref = [solve_tour(state, t) for t in tours]
     got = solve_tours(state, tours)
-    assert [a.status for a in got] == [a.status for a in ref]
-    assert [a.message for a in got] == [a.message for a in ref]
-    d_ref = np.array([a.duration for a in ref])
-    d_got = np.array([a.duration for a in got])
-    fin = np.isfinite(d_ref)
-    assert fin.any()
-    assert np.array_equal(np.isfinite(d_got), fin)
-    assert np.max(np.abs(d_got[fin] - d_ref[fin]) / d_ref[fin]) < 1e-12
+    assert_same_answers(got, ref)
     # the batch settled most of them itself
     from toptour.topp.grid import make_grid as grid_of
 
