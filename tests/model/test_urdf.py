@@ -124,6 +124,23 @@ def test_kinematics_match_pinocchio(arm):
     np.testing.assert_array_equal(arm.jacobian(q), J[:, :3])
 
 
+def test_compiled_jacobian_equals_the_numpy_chain(arm, monkeypatch):
+    """The compiled serial-chain Jacobian (model/_chain.py) against the numpy one, at many
+    configurations, on the arm and on a model with locked joints."""
+    pytest.importorskip("numba")
+    q = np.random.default_rng(8).uniform(-np.pi, np.pi, (200, 6))
+    locked = UrdfRobot.from_urdf(six_axis_urdf_path(), tool_frame=arm.tool_frame,
+                                 locked_joints={arm.model.names[4]: 0.3})
+    for robot, qq in ((arm, q), (locked, q[:, :5])):
+        assert robot._serial
+        J = robot.tool_jacobian(qq)
+        monkeypatch.setattr(robot, "_serial", False)
+        ref = robot.tool_jacobian(qq)
+        monkeypatch.setattr(robot, "_serial", True)
+        np.testing.assert_allclose(J, ref, rtol=0, atol=1e-13)
+        assert np.abs(ref).max() > 0.1
+
+
 def test_path_dynamics_identity(arm):
     """tau = m b + c a + g equals RNEA of the motion along the path; m = M q'."""
     rng = np.random.default_rng(5)

@@ -37,6 +37,7 @@ import numpy as np
 
 from .._validate import as_float_array
 from ..errors import ProblemError, SolverError
+from . import _chain
 from .robot import Robot, as_rows
 
 #: URDF limit values at or above this are read as "no limit" (pinocchio's "unset" values)
@@ -346,6 +347,9 @@ class UrdfRobot(Robot):
         self._tool_p = np.asarray(frame.placement.translation, dtype=float).copy()
         #: joints from the base to the tool frame's parent joint (pinocchio joint ids)
         self._chain = [int(j) for j in model.supports[parent] if j > 0]
+        #: each chain joint's parent is the one before it (the compiled Jacobian's case)
+        self._serial = all(int(model.parents[j]) == (self._chain[i - 1] if i else 0)
+                           for i, j in enumerate(self._chain))
 
     def _set_limits(self, lower, upper, velocity, effort):
         model = self.model
@@ -543,9 +547,16 @@ class UrdfRobot(Robot):
         """
         q, single = as_rows(q, self.n_dof)
         K = q.shape[0]
+        J = np.zeros((K, 6, self.n_dof))
+        if _chain.HAVE_NUMBA and self._serial:
+            c = self._chain
+            _chain.chain_jacobian(np.ascontiguousarray(q, dtype=float), self._idx_v[c],
+                                  np.array([self._kind[j] == "R" for j in c]),
+                                  self._axis[c], self._placement_R[c], self._placement_p[c],
+                                  self._tool_p, self.n_dof, J)
+            return J[0] if single else J
         poses = self._chain_poses(q)
         _, p_tool = self._tool_from(poses, K)
-        J = np.zeros((K, 6, self.n_dof))
         for j in self._chain:
             R, p = poses[j]
             w = R @ self._axis[j]  # joint axis in the base frame, (K, 3)
