@@ -184,3 +184,21 @@ def test_orders_whose_path_leaves_the_position_limits_take_the_general_path():
     assert [a.message for a in got] == [a.message for a in ref]
     msgs = [a.message for a in ref if "position limit" in a.message]
     assert msgs and len(msgs) < len(tours)
+
+
+@pytest.mark.parametrize("scheme", ["hull", "endpoints", "interpolation", "midpoint"])
+def test_path_data_at_distinct_points_gives_the_rows_at_every_point(scheme):
+    from toptour.constraints.base import PathData
+    from toptour.topp.discretization import distinct_points, evaluation_points
+
+    prob = toptour.paper_example(knot_speed=2.0)
+    timing = prob.timing(np.random.default_rng(4).permutation(prob.n_points))
+    grid = make_grid(timing.path.knots, 60)
+    _, _, s_eval, seg_eval = evaluation_points(grid, scheme)
+    s_u, seg_u, index = distinct_points(grid, scheme)
+    full = timing.limits.rows(PathData(timing.path, timing.robot, s_eval, seg_eval))
+    once = timing.limits.rows(PathData(timing.path, timing.robot, s_u, seg_u)).take(index)
+    for name in ("A", "B", "lo", "hi", "offset"):
+        np.testing.assert_array_equal(getattr(once, name), getattr(full, name))
+    if scheme in ("hull", "endpoints"):  # the interior grid points off the knots, once
+        assert s_u.size == s_eval.size - (grid.n_intervals - (prob.n_points - 1))

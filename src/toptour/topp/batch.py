@@ -33,7 +33,7 @@ import numpy as np
 from ..constraints.base import PATH_ONLY, PathData
 from ..model.path import cubic_derivatives
 from .certify import DENSE_U, GRID_TOL, N_DENSE, _values, coarse_intervals, dense_samples
-from .discretization import evaluation_points, scheme_arrays
+from .discretization import distinct_points, evaluation_points, scheme_arrays
 from .registry import REFINE_TOL
 from .scaling import scaled_arrays
 from .solvers import _ipm_kernels as _k
@@ -185,16 +185,17 @@ def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
     options = _ipm.IpmOptions() if options is None else options
     B = paths.coeffs.shape[0]
     N = grid.n_intervals
-    interval, alpha, s_eval, seg_eval = evaluation_points(grid, BATCH_SCHEME)
+    interval, alpha, _, _ = evaluation_points(grid, BATCH_SCHEME)
+    s_u, seg_u, index = distinct_points(grid, BATCH_SCHEME)
     kd, ud, s_d, seg_d, _, _ = dense_samples(grid, np.zeros(N + 1), np.zeros(N), u=DENSE_U)
-    sig = np.concatenate([s_eval, s_d])
-    seg = np.concatenate([seg_eval, seg_d])
-    K1, K = s_eval.size, s_eval.size + s_d.size
+    sig = np.concatenate([s_u, s_d])
+    seg = np.concatenate([seg_u, seg_d])
+    K1, K = s_u.size, s_u.size + s_d.size
     batch = paths
     rows = limits.rows(PathData(batch, robot, np.tile(sig, B),
                                 batch.piece(np.repeat(np.arange(B), K), np.tile(seg, B))))
     rows = rows.batched(B)
-    rows_s, rows_d = rows.take(slice(0, K1)), rows.take(slice(K1, None))
+    rows_s, rows_d = rows.take(slice(0, K1)).take(index), rows.take(slice(K1, None))
     sa = scheme_arrays(rows_s, grid, BATCH_SCHEME, interval, alpha)
     sr = scaled_arrays(sa.interval, sa.P, sa.Q, sa.lo, sa.hi, sa.bound_interval, sa.bound_P,
                        sa.bound_Q, sa.bound_hi, sa.scale)

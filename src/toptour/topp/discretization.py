@@ -36,6 +36,7 @@ bound ``a`` alone, so at each point they merge into one bound, the maximum-veloc
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -320,13 +321,29 @@ def evaluation_points(grid: Grid, scheme: str):
     return interval, alpha, s_eval, seg_eval
 
 
+@lru_cache(maxsize=64)
+def distinct_points(grid: Grid, scheme: str):
+    """The distinct (s, segment) pairs of :func:`evaluation_points` and where each of its
+    points is among them: (s (D,), segment (D,), index (E + N,) or (E,)). Interior grid points
+    off the knots end one interval and start the next on the same segment, so the ``"hull"``
+    and ``"endpoints"`` layouts evaluate the path data there once, not twice (600 -> 410
+    points at N = 200 over 10 segments for ``"hull"``). Cached per grid (grids are cached)."""
+    _, _, s_eval, seg_eval = evaluation_points(grid, scheme)
+    u, index = np.unique(s_eval + 1j * seg_eval, return_inverse=True)
+    out = (u.real.copy(), u.imag.astype(int), index.ravel())
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
 def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
     """The scheme's rows for ``timing`` on a given grid (it must contain every knot)."""
     if not np.array_equal(grid.s[grid.knot_index], timing.path.knots):
         raise ProblemError("grid: its knot_index does not point at the path's knots")
     infeasible = timing.limits.path_violation(timing.path)
-    interval, alpha, s_eval, seg_eval = evaluation_points(grid, scheme)
-    rows = timing.limits.rows(PathData(timing.path, timing.robot, s_eval, seg_eval))
+    interval, alpha, _, _ = evaluation_points(grid, scheme)
+    s_u, seg_u, index = distinct_points(grid, scheme)
+    rows = timing.limits.rows(PathData(timing.path, timing.robot, s_u, seg_u)).take(index)
     sa = scheme_arrays(rows, grid, scheme, interval, alpha)
     fidx, fval, problem, fnames = timing.fixed_speeds(grid)
     if infeasible is None:
