@@ -194,6 +194,89 @@ def test_reach_windows_bound_the_inner_optimum():
     assert not np.any(np.isfinite(fast) & ~np.isfinite(exact))  # feasible means feasible
 
 
+def _window_items(inc, tours):
+    """The window programs ``(kinds, tuples, count, a0, a1, h)`` of moved tours."""
+    n, cur = inc.n, inc.current
+    items = []
+    for c in tours:
+        for a, b in inc.windows(c, inc.changed(c)):
+            kinds = [0 if j == 0 else 2 if j == n - 2 else 1 for j in range(a, b)]
+            tups = [inc._key_at(c, j)[1] for j in range(a, b)]
+            a0 = None if a == 0 else cur.a_node[c[a]]
+            a1 = None if b == n - 1 else cur.a_node[c[b]]
+            items.append((tuple(kinds), tuple(tups), inc.count, a0, a1, inc.h))
+    return items
+
+
+def _speed_limited(n, seed):
+    from toptour.model.planar import PlanarTwoLink
+
+    base = random_planar_example(n, seed=seed)
+    return toptour.TraversalProblem(robot=PlanarTwoLink(), points=base.points,
+                                    torque_limit=140.0, velocity_limit=[2.0, 2.5],
+                                    boundary_speed=(0.0, 0.0))
+
+
+@pytest.mark.parametrize("limits", ["torque", "torque+speed"])
+def test_reach_windows_from_segment_rows_match_the_window_programs(limits, monkeypatch):
+    """A window's rows assembled from its segments' cached rows (batched where the limits
+    allow, one by one with first-order limits) time it as its own discretization does, and
+    the compiled sweep gives the reference sweep's profile; with a cache too small to hold a
+    chunk's segments too."""
+    from toptour.tour import incremental
+    from toptour.tour.reach import reach_times, reach_times_reference
+
+    n = 14
+    prob = random_planar_example(n, seed=12) if limits == "torque" else _speed_limited(n, 12)
+    ev, _ = make_evaluator(prob, n_grid=12 * (n - 1), workers=1)
+    inc = Incremental(ev, margin=1)
+    rng = np.random.default_rng(13)
+    tour = tuple(rng.permutation(n).tolist())
+    assert np.isfinite(inc.set_current(tour))
+    items = _window_items(inc, moved(tour, rng, 30))
+    state = ev.executor.state
+    discs = [incremental.window_discretization(state, it) for it in items]
+    ref, ref_prof = reach_times_reference(discs, profiles=True)
+    fast, fast_prof = reach_times(discs, profiles=True)
+    fin = np.isfinite(ref)
+    assert fin.sum() >= 10 and np.array_equal(np.isfinite(fast), fin)
+    assert np.allclose(fast[fin], ref[fin], rtol=1e-12)
+    for p, q in zip(fast_prof, ref_prof, strict=True):
+        if q is not None:
+            assert np.allclose(p, q, rtol=1e-12, atol=1e-12 * q.max())
+    for size in (incremental.ROW_CACHE_SIZE, 5):
+        monkeypatch.setattr(incremental, "ROW_CACHE_SIZE", size)
+        incremental._ROW_CACHES.clear()
+        for _ in range(2):  # cold, then from the cache
+            res = incremental.reach_windows(state, items)
+            T = np.array([r[0] for r in res])
+            assert np.array_equal(np.isfinite(T), fin)
+            assert np.allclose(T[fin], ref[fin], rtol=1e-7)
+            for it, r, d, q in zip(items, res, discs, ref_prof, strict=True):
+                if q is None:
+                    continue
+                m = len(it[0])
+                knot_a = q[d.grid.knot_index] * (m * inc.h) ** 2
+                assert np.allclose(r[1], knot_a, rtol=1e-7, atol=1e-9 * knot_a.max())
+                assert r[2].sum() == pytest.approx(r[0], rel=1e-12)
+    assert incremental._row_cache(state).batch == (limits == "torque")
+
+
+def test_kept_segments_match_changed():
+    for mirror_prob in (random_planar_example(11, seed=14), _speed_limited(11, 14)):
+        ev, _ = make_evaluator(mirror_prob, n_grid=4 * 10, workers=1)
+        inc = Incremental(ev)
+        rng = np.random.default_rng(15)
+        tour = tuple(rng.permutation(11).tolist())
+        inc.set_current(tour)
+        cands = moved(tour, rng, 40) + [tour, tour[::-1]]
+        kept, source = inc.kept(cands)
+        for c, k, src in zip(cands, kept, source, strict=True):
+            assert np.flatnonzero(~k).tolist() == inc.changed(c)
+            for j in np.flatnonzero(k):
+                assert inc.current.keys[inc._key_at(c, j)] == src[j]
+
+
 def test_moves_make_points_adjacent():
     t = tuple(range(9))
     for i, j in itertools.permutations(range(9), 2):

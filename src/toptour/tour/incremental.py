@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,7 +60,8 @@ from .exact.segments import (
     segment_problem,
     solve_segment,
 )
-from .reach import reach_times
+from .reach import halfplanes, reach_cells, reach_times
+from .reach import warm_up as reach_warm_up
 from .symmetry import segment_symmetry
 
 #: the modes of :class:`Incremental`
@@ -155,32 +157,211 @@ def solve_window(state: WorkerState, item) -> float:
     return Answer.of(r).duration
 
 
+#: window mode, per worker: the half-planes of at most this many segments are kept (about
+#: 6 kB each at 20 intervals and 12 rows per interval: some 240 MB per worker when full)
+ROW_CACHE_SIZE = 40_000
+_ROW_CACHES: dict = {}
+
+
+@dataclass
+class _RowCache:
+    rows: dict = dataclasses.field(default_factory=dict)
+    #: False once a segment showed first-order limits (no batched discretization)
+    batch: bool = True
+
+
+def _row_cache(state) -> _RowCache:
+    """This process's segment-row cache for ``state`` (a new one for a new state)."""
+    entry = _ROW_CACHES.get(id(state))
+    if entry is None or entry[0]() is not state:
+        _ROW_CACHES.clear()  # one problem per process at a time
+        entry = (weakref.ref(state), _RowCache())
+        _ROW_CACHES[id(state)] = entry
+    return entry[1]
+
+
+def _typical(al, be, ga) -> float:
+    """A typical ``a_sigma`` (1/s^2) of a segment's half-planes (``ga`` in 1/s^2): the median
+    over its intervals of the largest constant ``a`` they allow (``x = y``)."""
+    den = al + be
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cap = np.where(den > 1e-12, ga / den, np.inf).min(axis=1)
+    cap = cap[np.isfinite(cap) & (cap > 0)]
+    return float(np.median(cap)) if cap.size else 1.0
+
+
+def _rows_entry(al, be, ga):
+    """The cached form of one segment's half-planes (``ga`` in 1/s^2), or None if a row
+    ``0 x + 0 y <= g < 0`` says it is empty."""
+    zero = (al == 0) & (be == 0)
+    if np.any(zero & (ga < 0)):
+        return None
+    ga = np.where(zero, 0.0, ga)  # padding: 0 x + 0 y <= 0, whatever the scale
+    return al, be, ga, _typical(al, be, ga)
+
+
+def _segment_one(state: WorkerState, kind: int, tup: tuple, count: int):
+    b0, b1 = state.problem.boundary_speed
+    coeffs = segment_coefficients(kind, state.nodes.q[list(tup)][None])[0]
+    try:
+        timing = segment_problem(state.problem, coeffs, b0 if kind == FIRST else 0.0,
+                                 b1 if kind == LAST else 0.0)
+        disc = timing.discretize(count, state.inner.scheme)
+    except ToptourError:
+        return None, False
+    if disc.infeasible:
+        return None, False
+    al, be, ga = halfplanes(disc)
+    entry = _rows_entry(al, be, ga * disc.scale)
+    if entry is None:
+        return None, False
+    return (*entry, float(disc.fixed_value[0]), float(disc.fixed_value[-1])), \
+        disc.bound_interval.size == 0
+
+
+def _segment_batch(state: WorkerState, keys: list, count: int):
+    """The rows of several segments from one discretization of them side by side (pieces
+    ``i`` on ``[i/K, (i+1)/K]``, each on its own ``count`` intervals), or None where that
+    does not apply (first-order limits, whose merged bounds at a grid point would mix two
+    pieces; or data that prove a piece infeasible): then one by one."""
+    K = len(keys)
+    n = state.nodes.q.shape[1]
+    coeffs = np.empty((K, 4, n))
+    for i, (kind, tup, _) in enumerate(keys):
+        coeffs[i] = segment_coefficients(kind, state.nodes.q[list(tup)][None])[0]
+    pts = np.concatenate([coeffs[:, 0], coeffs[-1:].sum(axis=1)])
+    coeffs *= (float(K) ** np.arange(4))[None, :, None]  # sigma = K (s - knot)
+    try:
+        path = PiecewiseCubicPath(knots=np.linspace(0.0, 1.0, K + 1), points=pts,
+                                  coeffs=coeffs)
+        timing = TimingProblem(path=path, robot=state.problem.robot,
+                               limits=state.problem.limits, boundary_speed=(0.0, 0.0))
+        disc = timing.discretize(K * count, state.inner.scheme)
+    except ToptourError:
+        return None
+    if disc.infeasible or disc.bound_interval.size:
+        return None
+    unlinked = (np.arange(1, K * count) % count) == 0
+    al, be, ga = halfplanes(disc, unlinked)
+    ga = ga * (disc.scale * K ** 2)  # a_sigma = K^2 a_s
+    out = []
+    for i in range(K):
+        sl = slice(i * count, (i + 1) * count)
+        entry = _rows_entry(al[sl], be[sl], ga[sl])
+        out.append(None if entry is None else (*entry, 0.0, 0.0))
+    return out
+
+
+def segment_rows(state: WorkerState, keys: list) -> list:
+    """The reachability half-planes of segments on their own parameter ``sigma`` (cached).
+
+    Segment ``(kind, tup, count)`` on ``count`` uniform intervals of ``sigma`` in [0, 1]
+    (:func:`~toptour.tour.exact.segments.segment_problem`; the problem's boundary speed at a
+    first segment's start and a last one's end). Every row of a separable scheme reads one
+    interval of one segment, so a window's rows are its segments' rows side by side, with
+    ``a_sigma = a_full / h^2`` (h the full path's knot spacing) at every one of them. The
+    segments not cached are discretized together where the limits allow it
+    (:func:`_segment_batch`), else one by one.
+
+    Returns
+    -------
+    list of tuple or None
+        Per key ``(al, be, ga, scale, a_start, a_end)``: half-planes ``al x + be y <= ga``
+        in ``(x, y) = (a_sigma(sigma_k), a_sigma(sigma_{k+1}))`` (arrays (count, C), ``al``,
+        ``be`` of unit norm, ``ga`` in 1/s^2), a typical ``a_sigma`` (1/s^2) and ``a_sigma``
+        (1/s^2) prescribed at the ends by the boundary speeds (meaningful at a first
+        segment's start and a last one's end); None when its data alone prove it infeasible.
+    """
+    rc = _row_cache(state)
+    cache = rc.rows
+    todo = [k for k in dict.fromkeys(keys) if k not in cache]
+    if todo:
+        b0, b1 = state.problem.boundary_speed
+        batchable = [k for k in todo if rc.batch
+                     and (k[0] == MID or (k[0] == FIRST and b0 == 0) or (k[0] == LAST
+                                                                         and b1 == 0))]
+        by_count: dict = {}
+        for k in batchable:
+            by_count.setdefault(k[2], []).append(k)
+        done = {}
+        for count, ks in by_count.items():
+            if len(ks) < 2:
+                continue
+            rows = _segment_batch(state, ks, count)
+            if rows is not None:
+                done.update(zip(ks, rows, strict=True))
+        for k in todo:
+            if k not in done:
+                done[k], separable = _segment_one(state, *k)
+                if not separable:
+                    rc.batch = False  # first-order limits: one by one from now on
+        out = [done[k] if k in done else cache[k] for k in keys]
+        while cache and len(cache) + len(done) > ROW_CACHE_SIZE:
+            cache.pop(next(iter(cache)))  # the oldest first
+        cache.update(done)
+        return out
+    return [cache[k] for k in keys]
+
+
 def reach_windows(state: WorkerState, items) -> list:
     """Worker task: greedy reachability of a chunk of windows (:mod:`toptour.tour.reach`):
     per window ``(T, a at its knots, segment times)``, T (s) an upper bound on the window's
     optimum and ``a`` in the full path's parameter (1/s^2); ``(inf, None, None)`` where none
-    is found."""
+    is found.
+
+    A window's rows are those of its segments (:func:`segment_rows`, cached per worker), all
+    windows of the chunk go through one compiled sweep (:func:`~toptour.tour.reach.
+    reach_cells`)."""
     out: list = [(float("inf"), None, None)] * len(items)
-    group = []
-    for i, item in enumerate(items):
-        try:
-            group.append((i, window_discretization(state, item)))
-        except ToptourError:
+    group, parts, scales, fixed = [], [], [], []
+    keys = [(kd, tup, it[2]) for it in items for kd, tup in zip(it[0], it[1], strict=True)]
+    rows = iter(segment_rows(state, keys))
+    for i, (kinds, _tuples, count, a0, a1, h) in enumerate(items):
+        segs = [next(rows) for _ in kinds]
+        if any(sg is None for sg in segs):
             continue
-    if group:
-        times, profs = reach_times([d for _, d in group], profiles=True)
-        for (i, d), t, a in zip(group, times, profs, strict=True):
-            if a is None:
-                continue
-            kinds, _, count, _, _, h = items[i]
-            m = len(kinds)
-            kidx = d.grid.knot_index
-            r = np.sqrt(a)
-            den = r[:-1] + r[1:]
-            with np.errstate(divide="ignore"):
-                dt = np.where(d.grid.ds > 0, 2 * d.grid.ds / den, 0.0)
-            seg = np.add.reduceat(dt, kidx[:-1])
-            out[i] = (float(t), a[kidx] * (m * h) ** 2, seg)
+        sc = float(np.median([sg[3] for sg in segs]))
+        start = segs[0][4] if a0 is None else a0 / h ** 2
+        end = segs[-1][5] if a1 is None else a1 / h ** 2
+        group.append((i, len(segs), count, h))
+        parts.append(segs)
+        scales.append(sc)
+        fixed.append((start / sc, end / sc))
+    if not group:
+        return out
+    C = max(2, max(sg[0].shape[1] for segs in parts for sg in segs))
+    blocks_a, blocks_b, blocks_g, ga_scale = [], [], [], []
+    for segs, sc in zip(parts, scales, strict=True):
+        for al, be, ga, *_ in segs:
+            c = al.shape[1]
+            if c < C:  # pad with 0 x + 0 y <= 1
+                pad = ((0, 0), (0, C - c))
+                al, be = np.pad(al, pad), np.pad(be, pad)
+                ga = np.pad(ga, pad)
+            blocks_a.append(al)
+            blocks_b.append(be)
+            blocks_g.append(ga)
+            ga_scale.append(np.full(al.shape[0], sc))
+    sizes = np.array([m * count for _, m, count, _ in group])
+    off = np.concatenate([[0], np.cumsum(sizes)])
+    M, B = int(off[-1]), len(group)
+    ga = np.concatenate(blocks_g) / np.concatenate(ga_scale)[:, None]
+    ds = np.concatenate([np.full(n, 1.0 / count) for (_, _, count, _), n
+                         in zip(group, sizes, strict=True)])
+    fix_lo, fix_hi = np.zeros(M + B), np.full(M + B, np.inf)
+    first, last = off[:-1] + np.arange(B), off[1:] + np.arange(B)
+    fv = np.array(fixed)
+    fix_lo[first], fix_hi[first] = fv[:, 0], fv[:, 0]
+    fix_lo[last], fix_hi[last] = fv[:, 1], fv[:, 1]
+    times, a, dt = reach_cells(np.concatenate(blocks_a), np.concatenate(blocks_b), ga, ds,
+                               off, fix_lo, fix_hi, np.array(scales))
+    for b, (i, m, count, h) in enumerate(group):
+        if not np.isfinite(times[b]):
+            continue
+        p0 = off[b] + b
+        knot_a = a[p0:p0 + m * count + 1:count] * h ** 2
+        seg = dt[off[b]:off[b + 1]].reshape(m, count).sum(axis=1)
+        out[i] = (float(times[b]), knot_a, seg)
     return out
 
 
@@ -266,6 +447,8 @@ class Incremental:
                 self.mode, self.reason = "full", (
                     "the grid gives the segments different interval counts (use "
                     "intervals_per_segment)")
+        if self.mode == "window" and window_solver == "reach" and evaluator.executor.parallel:
+            reach_warm_up()  # compiled here, once; the workers load it from numba's cache
         self.segment_cache: dict = {}
         #: segments mode: greedy reachability times of segments (upper bounds), for screening
         self.reach_cache: dict = {}
@@ -383,6 +566,45 @@ class Incremental:
                 out.append(j)
         return out
 
+    def kept(self, tours) -> tuple[np.ndarray, np.ndarray]:
+        """Which segments of each tour are segments of the current tour, and which, batched.
+
+        Parameters
+        ----------
+        tours : sequence of B node sequences (n,)
+
+        Returns
+        -------
+        kept : bool array (B, n - 1)
+            Segment ``j`` of tour ``b`` is a segment of the current tour (the same nodes, or
+            their mirror image where allowed): ``~kept`` is :meth:`changed`.
+        source : int array (B, n - 1)
+            Its position in the current tour (meaningless where not kept).
+        """
+        cur = self.current.tour
+        n = self.n
+        T = np.asarray(tours, dtype=np.int64).reshape(-1, n)
+        pos = np.full(max(int(T.max(initial=0)), max(cur)) + 1, -4 * n, dtype=np.int64)
+        pos[list(cur)] = np.arange(n)
+        P = pos[T]  # each node's position in the current tour (far away if absent)
+        d = np.diff(P, axis=1)  # (B, n - 1)
+        fwd, bwd = d == 1, d == -1
+        kept = np.zeros((T.shape[0], n - 1), bool)
+        source = np.zeros((T.shape[0], n - 1), dtype=np.int64)
+        # interior segment j: nodes j-1 .. j+2, consecutive in the current tour
+        f = fwd[:, :-2] & fwd[:, 1:-1] & fwd[:, 2:]
+        kept[:, 1:-1] = f
+        source[:, 1:-1] = P[:, 1:-2]
+        if self.mirror:
+            b = bwd[:, :-2] & bwd[:, 1:-1] & bwd[:, 2:]
+            kept[:, 1:-1] |= b
+            source[:, 1:-1] = np.where(b, P[:, 2:-1], source[:, 1:-1])
+        c = np.asarray(cur)
+        kept[:, 0] = (T[:, :3] == c[:3]).all(axis=1)
+        kept[:, -1] = (T[:, -3:] == c[-3:]).all(axis=1)
+        source[:, -1] = n - 2
+        return kept, source
+
     def values(self, tours) -> np.ndarray:
         """T (s) of each tour: exact (segments mode, full mode) or an upper bound (window
         mode; inf when a window is infeasible with the current knot speeds). Segments mode:
@@ -490,8 +712,9 @@ class Incremental:
             return self.evaluator.evaluate(tours)
         plans, items, full = [], [], []
         n = self.n
+        kept_all, source = self.kept(tours)
         for i, t in enumerate(tours):
-            ch = self.changed(t)
+            ch = np.flatnonzero(~kept_all[i]).tolist()
             if not ch:
                 out[i] = cur.duration
                 plans.append(None)
@@ -511,8 +734,7 @@ class Incremental:
                 a1 = None if b == n - 1 else cur.a_node[t[b]]
                 items.append((tuple(kinds), tuple(tups), self.count, a0, a1, self.h))
             # the kept segments are segments of the current tour: their times add up
-            kept_time = sum(cur.seg_time[cur.keys[self._key_at(t, j)]]
-                            for j in np.flatnonzero(kept))
+            kept_time = float(cur.seg_time[source[i][kept]].sum())
             plans.append((start, len(items), kept_time, wins))
         self._plans = {}
         if items:

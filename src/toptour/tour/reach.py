@@ -25,13 +25,28 @@ from __future__ import annotations
 
 import numpy as np
 
+try:
+    from numba import njit
+except ImportError:  # pragma: no cover - numba is a dependency; plain Python is slow, correct
+    def njit(*args, **kwargs):
+        if args and callable(args[0]):
+            return args[0]
+        return lambda f: f
+
 #: relative tolerance of the final row check
 TOL = 1e-7
 _BIG = 1e30
 
 
-def halfplanes(disc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def halfplanes(disc, unlinked=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Half-planes of each interval in the scaled variables ``a / disc.scale``.
+
+    Parameters
+    ----------
+    disc : Discretization
+    unlinked : bool array (N - 1,), optional
+        True after an interval whose end is not the next one's start (a batch of unrelated
+        pieces side by side): no bound on one is used to drop rows of the other.
 
     Returns
     -------
@@ -72,7 +87,8 @@ def halfplanes(disc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     on_y = (np.abs(a) < 1e-12) & (b > 0)
     np.minimum.at(xcap, k[on_x], g[on_x] / a[on_x])
     np.minimum.at(ycap, k[on_y], g[on_y] / b[on_y])
-    ycap[:-1] = np.minimum(ycap[:-1], xcap[1:])  # a_{k+1} is the next interval's x
+    nxt = xcap[1:] if unlinked is None else np.where(unlinked, np.inf, xcap[1:])
+    ycap[:-1] = np.minimum(ycap[:-1], nxt)  # a_{k+1} is the next interval's x
     with np.errstate(invalid="ignore"):
         worst = np.maximum(a, 0) * xcap[k] + np.maximum(b, 0) * ycap[k]
     worst = np.where(np.isnan(worst), np.inf, worst)
@@ -159,8 +175,9 @@ def _x_range(al, be, ga, vx, vy, vf, lo, hi):
     return np.maximum(xmin, 0.0), xmax
 
 
-def reach_times(discs, profiles: bool = False):
-    """Greedy reachability time (s) of each discretization (inf when none is found).
+def reach_times_reference(discs, profiles: bool = False):
+    """:func:`reach_times` in plain numpy (the readable reference the compiled sweep is tested
+    against): the same passes, vectorized over the batch, one Python step per interval.
 
     Each has its prescribed values at grid points ``fixed_index`` (the ends, for windows).
     Shorter ones are padded to the longest with intervals of zero length on which
@@ -240,4 +257,228 @@ def reach_times(discs, profiles: bool = False):
     return (out, prof) if profiles else out
 
 
-__all__ = ["TOL", "halfplanes", "reach_times"]
+# -- the compiled sweep -------------------------------------------------------------------------
+@njit(cache=True)
+def _x_on_line(al, be, ga, c, yv):
+    """x range ``(low, up)`` of one cell's polygon (rows ``0..c-1``, ``x >= 0``) on the line
+    ``y = yv``; empty when ``low > up`` (as :func:`_x_at`)."""
+    up = np.inf
+    low = -np.inf
+    for r in range(c):
+        rhs = ga[r] - be[r] * yv
+        if al[r] > 1e-14:
+            up = min(up, rhs / al[r])
+        elif al[r] < -1e-14:
+            low = max(low, rhs / al[r])
+        elif rhs < -1e-9 * (1.0 + abs(ga[r])):
+            return np.inf, -np.inf
+    return max(low, 0.0), up
+
+
+@njit(cache=True)
+def _cell_x_range(al, be, ga, c, lo, hi):
+    """Least and largest x of one cell's polygon with ``lo <= y <= hi`` (as
+    :func:`_x_range` with :func:`_vertices`): its vertices inside the slab and its two lines."""
+    xmax = -np.inf
+    xmin = np.inf
+    for i in range(c):
+        for j in range(i + 1, c):
+            det = al[i] * be[j] - al[j] * be[i]
+            if not abs(det) > 1e-14:
+                continue
+            x = (ga[i] * be[j] - ga[j] * be[i]) / det
+            y = (al[i] * ga[j] - al[j] * ga[i]) / det
+            if x < -1e-12 or y < -1e-12 or y < lo - 1e-12 or y > hi + 1e-12:
+                continue
+            tol = 1e-9 * (1.0 + abs(x) + abs(y))
+            ok = True
+            for r in range(c):
+                if al[r] * x + be[r] * y - ga[r] > tol:
+                    ok = False
+                    break
+            if ok:
+                xmax = max(xmax, x)
+                xmin = min(xmin, x)
+    for yv in (lo, min(hi, _BIG)):
+        low, up = _x_on_line(al, be, ga, c, yv)
+        if low <= up + 1e-12 * (1.0 + abs(up)):
+            xmax = max(xmax, min(up, _BIG))
+            xmin = min(xmin, low)
+    return max(xmin, 0.0), xmax
+
+
+@njit(cache=True)
+def _sweep(al, be, ga, nrow, ds, off, fix_lo, fix_hi, a, alive):
+    """Backward and forward passes and the row check of every program, in place.
+
+    Program ``b`` owns cells ``off[b]:off[b+1]`` (rows ``al, be, ga`` (M, C), the first
+    ``nrow`` of each cell in use) and grid points ``off[b]+b .. off[b+1]+b`` of ``fix_lo``,
+    ``fix_hi`` (prescribed ranges) and ``a`` (the profile, written here).
+    """
+    B = off.size - 1
+    for b in range(B):
+        if not alive[b]:
+            continue
+        c0, c1 = off[b], off[b + 1]
+        p0 = c0 + b
+        n = c1 - c0
+        K_lo = fix_lo[p0:p0 + n + 1].copy()
+        K_hi = fix_hi[p0:p0 + n + 1].copy()
+        ok = True
+        for k in range(n - 1, -1, -1):
+            cell = c0 + k
+            xmin, xmax = _cell_x_range(al[cell], be[cell], ga[cell], nrow[cell],
+                                       K_lo[k + 1], K_hi[k + 1])
+            lo = max(K_lo[k], xmin)
+            hi = min(K_hi[k], xmax)
+            if not lo <= hi * (1 + 1e-12) + 1e-15:
+                ok = False
+                break
+            K_lo[k] = lo
+            K_hi[k] = max(hi, lo)
+        if not ok:
+            alive[b] = False
+            continue
+        x = min(K_hi[0], _BIG)
+        a[p0] = max(x, 0.0)
+        for k in range(n):
+            cell = c0 + k
+            up = np.inf
+            low = -np.inf
+            for r in range(nrow[cell]):
+                bb = be[cell, r]
+                if bb > 1e-14:
+                    up = min(up, (ga[cell, r] - al[cell, r] * x) / bb)
+                elif bb < -1e-14:
+                    low = max(low, (ga[cell, r] - al[cell, r] * x) / bb)
+            y = min(min(up, K_hi[k + 1]), _BIG)
+            lowb = max(low, K_lo[k + 1])
+            if not y >= lowb - 1e-9 * (1 + abs(y)):
+                ok = False
+            x = max(min(y, K_hi[k + 1]), max(lowb, 0.0))
+            a[p0 + k + 1] = max(x, 0.0)
+        if not ok:
+            alive[b] = False
+            continue
+        for k in range(n):
+            cell = c0 + k
+            x, y = a[p0 + k], a[p0 + k + 1]
+            for r in range(nrow[cell]):
+                ax, by, g = al[cell, r] * x, be[cell, r] * y, ga[cell, r]
+                if ax + by - g > TOL * (1.0 + abs(ax) + abs(by) + abs(g)):
+                    ok = False
+                    break
+            if not ok:
+                break
+        alive[b] = ok
+
+
+def reach_cells(al, be, ga, ds, off, fix_lo, fix_hi, scale):
+    """Greedy reachability of a ragged batch of programs (the compiled sweep).
+
+    Parameters
+    ----------
+    al, be, ga : arrays (M, C)
+        Half-planes ``al x + be y <= ga`` of every interval (cell) of every program, in the
+        scaled variables ``x = a_k / scale``, ``y = a_{k+1} / scale``; rows in use first in
+        each cell, then padding ``0 x + 0 y <= g`` (``g >= 0``; ``g < 0`` makes the cell
+        empty).
+    ds : array (M,)
+        Interval lengths in each program's own parameter.
+    off : int array (B + 1,)
+        Program ``b`` owns cells ``off[b]:off[b+1]`` and grid points
+        ``off[b] + b .. off[b+1] + b``.
+    fix_lo, fix_hi : arrays (M + B,)
+        Prescribed range of ``a / scale`` at every grid point (``0, inf`` where free).
+    scale : array (B,)
+        Each program's unit of ``a`` (1/s^2 of its own parameter).
+
+    Returns
+    -------
+    times : array (B,)
+        The greedy profile's time (s), an upper bound on each program's optimum; inf where
+        none is found (an empty controllable set or a failed row check).
+    a : array (M + B,)
+        The profile (1/s^2, each program's own parameter); meaningful where ``times`` is
+        finite.
+    dt : array (M,)
+        Time (s) of each interval on that profile.
+    """
+    al, be, ga = (np.ascontiguousarray(v, dtype=float) for v in (al, be, ga))
+    off = np.ascontiguousarray(off, dtype=np.int64)
+    B = off.size - 1
+    used = (al != 0) | (be != 0)  # rows 0 x + 0 y <= g are padding (g >= 0) or say "empty"
+    C = al.shape[1]
+    nrow = np.where(used.any(axis=1), C - np.argmax(used[:, ::-1], axis=1), 0).astype(np.int64)
+    empty = (~used & (ga < 0)).any(axis=1)
+    a = np.zeros(fix_lo.size)
+    alive = np.ones(B, bool)
+    if empty.any():
+        alive[np.unique(np.searchsorted(off, np.flatnonzero(empty), side="right") - 1)] = False
+    _sweep(al, be, ga, nrow, np.ascontiguousarray(ds, dtype=float), off,
+           np.ascontiguousarray(fix_lo, dtype=float), np.ascontiguousarray(fix_hi, dtype=float),
+           a, alive)
+    prog = np.repeat(np.arange(B), np.diff(off))  # program of each cell
+    scale = np.asarray(scale, dtype=float)
+    a = a * np.repeat(scale, np.diff(off) + 1)
+    cells = np.arange(off[-1])
+    r = np.sqrt(a)
+    den = r[cells + prog] + r[cells + prog + 1]
+    real = ds > 0
+    bad = real & ~(den > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt = np.where(real, 2 * ds / np.where(real, den, 1.0), 0.0)
+    times = np.bincount(prog, weights=dt, minlength=B)
+    alive &= ~np.bincount(prog, weights=bad, minlength=B).astype(bool)
+    times = np.where(alive, times, np.inf)
+    return times, a, dt
+
+
+def reach_times(discs, profiles: bool = False):
+    """Greedy reachability time (s) of each discretization (inf when none is found).
+
+    Each has its prescribed values at grid points ``fixed_index`` (the ends, for windows);
+    the programs may have different interval counts (a ragged batch, one compiled sweep:
+    :func:`reach_cells`). With ``profiles``, also each one's ``a`` at its grid points (1/s^2,
+    its own parameter; None where none is found): ``(times, list of arrays)``.
+    """
+    if not discs:
+        return (np.zeros(0), []) if profiles else np.zeros(0)
+    hp = [halfplanes(d) for d in discs]
+    C = max(2, max(h[0].shape[1] for h in hp))
+    sizes = np.array([d.n_intervals for d in discs])
+    off = np.concatenate([[0], np.cumsum(sizes)])
+    M = int(off[-1])
+    al, be, ga = np.zeros((M, C)), np.zeros((M, C)), np.ones((M, C))
+    fix_lo = np.zeros(M + len(discs))
+    fix_hi = np.full(M + len(discs), np.inf)
+    for b, ((a_, b_, g_), d) in enumerate(zip(hp, discs, strict=True)):
+        c = a_.shape[1]
+        al[off[b]:off[b + 1], :c], be[off[b]:off[b + 1], :c] = a_, b_
+        ga[off[b]:off[b + 1], :c] = g_
+        v = np.asarray(d.fixed_value, float) / d.scale
+        idx = off[b] + b + np.asarray(d.fixed_index)
+        fix_lo[idx] = v
+        fix_hi[idx] = v
+    ds = np.concatenate([d.grid.ds for d in discs])
+    scale = np.array([d.scale for d in discs])
+    times, a, _ = reach_cells(al, be, ga, ds, off, fix_lo, fix_hi, scale)
+    for b, d in enumerate(discs):
+        if d.infeasible:
+            times[b] = np.inf
+    if not profiles:
+        return times
+    prof = [a[off[b] + b:off[b + 1] + b + 1].copy() if np.isfinite(times[b]) else None
+            for b in range(len(discs))]
+    return times, prof
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's on-disk cache) the sweep on a one-interval program, so
+    that worker processes started afterwards load it instead of compiling in parallel."""
+    one = np.array([[1.0, 0.0], [0.0, 1.0]])
+    reach_cells(one[:1], one[1:], np.ones((1, 2)), np.ones(1), np.array([0, 1]),
+                np.zeros(2), np.full(2, np.inf), np.ones(1))
+
+
+__all__ = ["TOL", "halfplanes", "reach_cells", "reach_times", "reach_times_reference"]
