@@ -180,24 +180,29 @@ def _row_cache(state) -> _RowCache:
     return entry[1]
 
 
-def _typical(al, be, ga) -> float:
-    """A typical ``a_sigma`` (1/s^2) of a segment's half-planes (``ga`` in 1/s^2): the median
-    over its intervals of the largest constant ``a`` they allow (``x = y``)."""
+def _rows_entries(al, be, ga, count: int) -> list:
+    """The cached form of consecutive segments' half-planes (``count`` intervals each, ``ga``
+    in 1/s^2): per segment ``(al, be, ga, scale)`` with the padding rows made
+    ``0 x + 0 y <= 0`` (whatever the scale), or None if a row ``0 x + 0 y <= g < 0`` says it is
+    empty. ``scale`` is a typical ``a_sigma`` (1/s^2): the median over the segment's
+    intervals of the largest constant ``a`` (``x = y``) they allow."""
+    zero = (al == 0) & (be == 0)
+    K = al.shape[0] // count
+    empty = (zero & (ga < 0)).reshape(K, -1).any(axis=1)
+    ga = np.where(zero, 0.0, ga)
     den = al + be
     with np.errstate(divide="ignore", invalid="ignore"):
-        cap = np.where(den > 1e-12, ga / den, np.inf).min(axis=1)
-    cap = cap[np.isfinite(cap) & (cap > 0)]
-    return float(np.median(cap)) if cap.size else 1.0
-
-
-def _rows_entry(al, be, ga):
-    """The cached form of one segment's half-planes (``ga`` in 1/s^2), or None if a row
-    ``0 x + 0 y <= g < 0`` says it is empty."""
-    zero = (al == 0) & (be == 0)
-    if np.any(zero & (ga < 0)):
-        return None
-    ga = np.where(zero, 0.0, ga)  # padding: 0 x + 0 y <= 0, whatever the scale
-    return al, be, ga, _typical(al, be, ga)
+        cap = np.where(den > 1e-12, ga / den, np.inf).min(axis=1).reshape(K, count)
+    cap = np.sort(np.where(np.isfinite(cap) & (cap > 0), cap, np.inf), axis=1)
+    n_ok = np.isfinite(cap).sum(axis=1)
+    lo = cap[np.arange(K), np.maximum((n_ok - 1) // 2, 0)]
+    hi = cap[np.arange(K), np.maximum(n_ok // 2, 0)]
+    scale = np.where(n_ok > 0, 0.5 * (lo + np.where(n_ok > 0, hi, 0.0)), 1.0)
+    out = []
+    for i in range(K):
+        sl = slice(i * count, (i + 1) * count)
+        out.append(None if empty[i] else (al[sl], be[sl], ga[sl], float(scale[i])))
+    return out
 
 
 def _segment_one(state: WorkerState, kind: int, tup: tuple, count: int):
@@ -212,7 +217,7 @@ def _segment_one(state: WorkerState, kind: int, tup: tuple, count: int):
     if disc.infeasible:
         return None, False
     al, be, ga = halfplanes(disc)
-    entry = _rows_entry(al, be, ga * disc.scale)
+    entry = _rows_entries(al, be, ga * disc.scale, count)[0]
     if entry is None:
         return None, False
     return (*entry, float(disc.fixed_value[0]), float(disc.fixed_value[-1])), \
@@ -227,8 +232,11 @@ def _segment_batch(state: WorkerState, keys: list, count: int):
     K = len(keys)
     n = state.nodes.q.shape[1]
     coeffs = np.empty((K, 4, n))
-    for i, (kind, tup, _) in enumerate(keys):
-        coeffs[i] = segment_coefficients(kind, state.nodes.q[list(tup)][None])[0]
+    kinds = np.array([k[0] for k in keys])
+    for kind in np.unique(kinds).tolist():
+        sel = np.flatnonzero(kinds == kind)
+        idx = np.array([keys[i][1] for i in sel])
+        coeffs[sel] = segment_coefficients(kind, state.nodes.q[idx])
     pts = np.concatenate([coeffs[:, 0], coeffs[-1:].sum(axis=1)])
     coeffs *= (float(K) ** np.arange(4))[None, :, None]  # sigma = K (s - knot)
     try:
@@ -244,12 +252,7 @@ def _segment_batch(state: WorkerState, keys: list, count: int):
     unlinked = (np.arange(1, K * count) % count) == 0
     al, be, ga = halfplanes(disc, unlinked)
     ga = ga * (disc.scale * K ** 2)  # a_sigma = K^2 a_s
-    out = []
-    for i in range(K):
-        sl = slice(i * count, (i + 1) * count)
-        entry = _rows_entry(al[sl], be[sl], ga[sl])
-        out.append(None if entry is None else (*entry, 0.0, 0.0))
-    return out
+    return [None if e is None else (*e, 0.0, 0.0) for e in _rows_entries(al, be, ga, count)]
 
 
 def segment_rows(state: WorkerState, keys: list) -> list:
@@ -320,7 +323,7 @@ def reach_windows(state: WorkerState, items) -> list:
         segs = [next(rows) for _ in kinds]
         if any(sg is None for sg in segs):
             continue
-        sc = float(np.median([sg[3] for sg in segs]))
+        sc = sorted(sg[3] for sg in segs)[len(segs) // 2]  # the window's unit of a_sigma
         start = segs[0][4] if a0 is None else a0 / h ** 2
         end = segs[-1][5] if a1 is None else a1 / h ** 2
         group.append((i, len(segs), count, h))
@@ -330,22 +333,20 @@ def reach_windows(state: WorkerState, items) -> list:
     if not group:
         return out
     C = max(2, max(sg[0].shape[1] for segs in parts for sg in segs))
-    blocks_a, blocks_b, blocks_g, ga_scale = [], [], [], []
-    for segs, sc in zip(parts, scales, strict=True):
+    blocks_a, blocks_b, blocks_g = [], [], []
+    for segs in parts:
         for al, be, ga, *_ in segs:
             c = al.shape[1]
-            if c < C:  # pad with 0 x + 0 y <= 1
+            if c < C:  # pad with 0 x + 0 y <= 0
                 pad = ((0, 0), (0, C - c))
-                al, be = np.pad(al, pad), np.pad(be, pad)
-                ga = np.pad(ga, pad)
+                al, be, ga = np.pad(al, pad), np.pad(be, pad), np.pad(ga, pad)
             blocks_a.append(al)
             blocks_b.append(be)
             blocks_g.append(ga)
-            ga_scale.append(np.full(al.shape[0], sc))
     sizes = np.array([m * count for _, m, count, _ in group])
     off = np.concatenate([[0], np.cumsum(sizes)])
     M, B = int(off[-1]), len(group)
-    ga = np.concatenate(blocks_g) / np.concatenate(ga_scale)[:, None]
+    ga = np.concatenate(blocks_g) / np.repeat(scales, sizes)[:, None]
     ds = np.concatenate([np.full(n, 1.0 / count) for (_, _, count, _), n
                          in zip(group, sizes, strict=True)])
     fix_lo, fix_hi = np.zeros(M + B), np.full(M + B, np.inf)
