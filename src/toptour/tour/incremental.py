@@ -23,7 +23,9 @@ Two modes, chosen by :func:`incremental_mode`:
     new tour, so the value returned, (kept segment times) + (window times), is an *upper
     bound* on the new ``T``: an improving value proves an improvement. Windows are timed by
     batched reachability analysis (``window_solver="reach"``, :mod:`toptour.tour.reach`: a
-    feasible greedy profile, many windows per vectorized sweep) or by the inner solver
+    feasible greedy profile, many windows per compiled sweep; a window's rows are its
+    segments' rows side by side, each segment's computed once per worker and cached,
+    :func:`segment_rows`) or by the inner solver
     (``"inner"``: each window's optimum, certified). The best move is then confirmed (and the
     profile renewed) by one full solve (:meth:`Incremental.accept`).
 
@@ -610,7 +612,7 @@ class Incremental:
         """T (s) of each tour: exact (segments mode, full mode) or an upper bound (window
         mode; inf when a window is infeasible with the current knot speeds). Segments mode:
         infeasible segments count :data:`PENALTY` each (see :meth:`true_value`)."""
-        tours = [tuple(int(v) for v in t) for t in tours]
+        tours = [t if type(t) is tuple else tuple(int(v) for v in t) for t in tours]
         if self.mode == "full" or self.current is None:
             return self.evaluator.evaluate(tours)
         self.n_moves += len(tours)

@@ -2,8 +2,11 @@
 
 For screening many moves the window programs of :mod:`toptour.tour.incremental` need a fast
 feasible profile, not the last 0.3% of optimality: Pham and Pham's reachability analysis gives
-one in two sweeps over the grid, each step a 2-variable linear program per interval; here it is
-vectorized over a batch of discretizations with the same interval count.
+one in two sweeps over the grid, each step a 2-variable linear program per interval. Here a
+ragged batch of programs (any interval counts) goes through one compiled sweep
+(:func:`reach_cells`, numba: per interval the polygon's vertices in the slab, O(C^3) for C
+half-planes); :func:`reach_times_reference` is the same algorithm in numpy, vectorized over a
+padded batch, kept as the readable reference the compiled sweep is tested against.
 
 Every row of a :class:`~toptour.topp.discretization.Discretization` reads
 ``lo <= P a_k + Q a_{k+1} <= hi`` on its interval ``k`` (first-order bound rows
@@ -15,7 +18,7 @@ Every row of a :class:`~toptour.topp.discretization.Discretization` reads
 - Forward (greedy): from the prescribed start, ``a_{k+1}`` = the largest ``y`` in ``K_{k+1}``
   that the polygon allows with ``x = a_k``.
 
-The profile is then checked against every row (relative tolerance ``tol``); a batch entry
+The profile is then checked against every row (relative tolerance ``TOL``); a batch entry
 that is empty or fails is +inf. A passing profile is feasible for its program, so its time
 ``sum 2 ds / (sqrt(a_k) + sqrt(a_{k+1}))`` is an upper bound on the program's optimum (the
 greedy pass is within a fraction of a percent of it on the paper's paths).
