@@ -311,6 +311,33 @@ def test_scalable_reaches_the_proven_optimum_with_knot_speeds():
     assert "cached_duration_mismatch" not in sc.extra
 
 
+@pytest.mark.parametrize("points_per_batch", [1, 3, 14])
+def test_scalable_ends_at_a_local_optimum_of_its_moves(points_per_batch):
+    """With exact move values (knot speeds) and no kicks, the search stops only where no move
+    of any point improves, however many points' moves are valued per batch."""
+    from toptour.tour import NodeSet
+
+    n = 14
+    prob = random_planar_example(n, seed=16, knot_speed=0.3)
+    sc = toptour.search(prob, method="scalable", intervals_per_segment=K, workers=1,
+                        kicks=False, neighbours=3, blocks=2,
+                        points_per_batch=points_per_batch, seed=0)
+    assert sc.extra["local_optimum"] is True and sc.success
+    ev, _ = make_evaluator(prob, n_grid=K * (n - 1), workers=1)
+    nodes = NodeSet.of(prob)
+    tour = nodes.tour(sc.order, sc.configs)
+    inc = Incremental(ev)
+    assert inc.mode == "segments"
+    T = inc.set_current(tour)
+    assert T == pytest.approx(sc.duration, rel=1e-6)
+    nbrs = neighbour_lists(nodes, 3)
+    pos = {int(nodes.point[v]): k for k, v in enumerate(tour)}
+    cands = [c for p in range(n) for b in nbrs[p]
+             for c in point_moves(tour, pos[p], pos[int(b)], 2) if c != tour]
+    assert len(cands) > 50
+    assert np.min(inc.values(cands)) >= T * (1 - 1e-6)
+
+
 def test_scalable_rest_to_rest_improves_on_its_start_and_reports_a_bound():
     prob = random_planar_example(6, seed=7)
     ex = toptour.search(prob, method="exact", intervals_per_segment=K, workers=1)
@@ -337,6 +364,8 @@ def test_scalable_options_are_validated():
     prob = random_planar_example(6, seed=0)
     with pytest.raises(ProblemError, match="window_solver"):
         toptour.search(prob, method="scalable", window_solver="fast", workers=1)
+    with pytest.raises(ProblemError, match="points_per_batch"):
+        toptour.search(prob, method="scalable", points_per_batch=0, workers=1)
     with pytest.raises(ProblemError, match="pop_size: not an option of method 'scalable'"):
         toptour.search(prob, method="scalable", pop_size=8, workers=1)
 

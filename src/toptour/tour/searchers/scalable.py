@@ -54,6 +54,10 @@ class ScalableOptions(BudgetOptions):
         Nearest points (joint distance) each point's moves connect it to.
     blocks : int
         Longest block (points) a block move takes (0: segment reversals only).
+    points_per_batch : int
+        Points taken from the queue together: all their moves are valued in one batch (one
+        round trip to the workers) and the best improving one is taken; the others that had
+        an improving move go back to the front of the queue.
     margin : int
         Rest to rest: segments added on each side of a move's changed ones in its window.
     window_solver : {"reach", "inner"}
@@ -77,6 +81,7 @@ class ScalableOptions(BudgetOptions):
     surrogate: str = "joint"
     neighbours: int = 5
     blocks: int = 3
+    points_per_batch: int = 2
     margin: int = 0
     window_solver: str = "reach"
     refresh: int = 20
@@ -89,6 +94,7 @@ class ScalableOptions(BudgetOptions):
         as_choice("window_solver", self.window_solver, ("reach", "inner"))
         as_int("neighbours", self.neighbours, minimum=1)
         as_int("blocks", self.blocks, minimum=0)
+        as_int("points_per_batch", self.points_per_batch, minimum=1)
         as_int("margin", self.margin, minimum=0)
         as_int("refresh", self.refresh, minimum=1)
         for name in ("kicks", "bound"):
@@ -183,23 +189,34 @@ def local_descent(inc: Incremental, cur: tuple, cur_T: float, nbrs, options, bud
         if budget.exhausted():
             finished = False
             break
-        pa = queue.popleft()
-        queued.discard(pa)
-        i = pos[pa]
-        cands = []
-        for pb in nbrs[pa]:
-            cands += point_moves(cur, i, pos[int(pb)], options.blocks)
-        cands += config_moves(cur, i, nodes)
-        cands = list(dict.fromkeys(c for c in cands if c != cur))
+        taken_pts = [queue.popleft() for _ in range(min(options.points_per_batch, len(queue)))]
+        queued.difference_update(taken_pts)
+        cands, owner = [], []
+        for pa in taken_pts:
+            i = pos[pa]
+            mine = []
+            for pb in nbrs[pa]:
+                mine += point_moves(cur, i, pos[int(pb)], options.blocks)
+            mine += config_moves(cur, i, nodes)
+            cands += mine
+            owner += [pa] * len(mine)
+        first = {}
+        for c, pa in zip(cands, owner, strict=True):
+            if c != cur and c not in first:
+                first[c] = pa
+        cands, owner = list(first), list(first.values())
         if not cands:
             continue
         vals = inc.values(cands)
         order = np.argsort(vals, kind="stable")
+        # points whose moves improve but are not taken now go back to the queue's front
+        improving = {owner[k] for k in np.flatnonzero(vals < cur_T * (1 - IMPROVE_RTOL))}
         taken = False
         for k in order[:3]:  # the best few by value, confirmed in turn
             if not _better(float(vals[k]), cur_T):
                 break
             new = cands[int(k)]
+            pa = owner[int(k)]
             if inc.mode == "window":  # adopt the windows' profile; re-solve now and then
                 T = inc.adopt(new)
                 adopted += 1
@@ -217,6 +234,9 @@ def local_descent(inc: Incremental, cur: tuple, cur_T: float, nbrs, options, bud
                     if pp not in queued:
                         queue.appendleft(pp)
                         queued.add(pp)
+                for pp in sorted(improving - queued - {pa}, reverse=True):
+                    queue.appendleft(pp)
+                    queued.add(pp)
                 if pa not in queued:
                     queue.append(pa)
                     queued.add(pa)
