@@ -219,8 +219,8 @@ def _speed_limited(n, seed):
 
 @pytest.mark.parametrize("limits", ["torque", "torque+speed"])
 def test_reach_windows_from_segment_rows_match_the_window_programs(limits, monkeypatch):
-    """A window's rows assembled from its segments' cached rows (batched where the limits
-    allow, one by one with first-order limits) time it as its own discretization does, and
+    """A window's rows assembled from its segments' cached rows (discretized in batches)
+    time it as its own discretization does, and
     the compiled sweep gives the reference sweep's profile; with a cache too small to hold a
     chunk's segments too."""
     from toptour.tour import incremental
@@ -259,7 +259,13 @@ def test_reach_windows_from_segment_rows_match_the_window_programs(limits, monke
                 knot_a = q[d.grid.knot_index] * (m * inc.h) ** 2
                 assert np.allclose(r[1], knot_a, rtol=1e-7, atol=1e-9 * knot_a.max())
                 assert r[2].sum() == pytest.approx(r[0], rel=1e-12)
-    assert incremental._row_cache(state).batch == (limits == "torque")
+    # and the cold pass discretized them in batches (topp.batch), first-order limits or not
+    calls = []
+    monkeypatch.setattr(incremental, "_segment_one",
+                        lambda *a: calls.append(a) or pytest.fail("one by one"))
+    incremental._ROW_CACHES.clear()
+    res = incremental.reach_windows(state, items)
+    assert np.allclose([r[0] for r in res if np.isfinite(r[0])], ref[fin], rtol=1e-7)
 
 
 def test_kept_segments_match_changed():

@@ -159,6 +159,28 @@ def _fixed(robot, batch, grid, prescribed):
     return index, value, ok
 
 
+def batch_rows(robot, limits, paths: CubicBatch, grid, scheme: str = BATCH_SCHEME,
+               dense_u=None):
+    """The canonical rows of every path at the scheme's evaluation points
+    (:func:`~toptour.topp.discretization.evaluation_points`; the path data once per distinct
+    point) and, with ``dense_u``, at those fractions of every interval
+    (:func:`~toptour.topp.certify.dense_samples`): RowSets of arrays (B, E, R) and (B, D, R)
+    (None without ``dense_u``), from one evaluation of the path data."""
+    B = paths.coeffs.shape[0]
+    N = grid.n_intervals
+    s_u, seg_u, index = distinct_points(grid, scheme)
+    sig, seg = s_u, seg_u
+    if dense_u is not None:
+        _, _, s_d, seg_d, _, _ = dense_samples(grid, np.zeros(N + 1), np.zeros(N), u=dense_u)
+        sig, seg = np.concatenate([s_u, s_d]), np.concatenate([seg_u, seg_d])
+    K1, K = s_u.size, sig.size
+    rows = limits.rows(PathData(paths, robot, np.tile(sig, B),
+                                paths.piece(np.repeat(np.arange(B), K), np.tile(seg, B))))
+    rows = rows.batched(B)
+    rows_s = rows.take(slice(0, K1)).take(index)
+    return rows_s, (rows.take(slice(K1, None)) if dense_u is not None else None)
+
+
 def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
                 options=None) -> BatchResult:
     """Time ``B`` paths on one grid (hull scheme, ipm), as the general path would.
@@ -185,17 +207,10 @@ def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
     options = _ipm.IpmOptions() if options is None else options
     B = paths.coeffs.shape[0]
     N = grid.n_intervals
-    interval, alpha, _, _ = evaluation_points(grid, BATCH_SCHEME)
-    s_u, seg_u, index = distinct_points(grid, BATCH_SCHEME)
-    kd, ud, s_d, seg_d, _, _ = dense_samples(grid, np.zeros(N + 1), np.zeros(N), u=DENSE_U)
-    sig = np.concatenate([s_u, s_d])
-    seg = np.concatenate([seg_u, seg_d])
-    K1, K = s_u.size, s_u.size + s_d.size
     batch = paths
-    rows = limits.rows(PathData(batch, robot, np.tile(sig, B),
-                                batch.piece(np.repeat(np.arange(B), K), np.tile(seg, B))))
-    rows = rows.batched(B)
-    rows_s, rows_d = rows.take(slice(0, K1)).take(index), rows.take(slice(K1, None))
+    interval, alpha, _, _ = evaluation_points(grid, BATCH_SCHEME)
+    kd, ud, _, _, _, _ = dense_samples(grid, np.zeros(N + 1), np.zeros(N), u=DENSE_U)
+    rows_s, rows_d = batch_rows(robot, limits, paths, grid, BATCH_SCHEME, DENSE_U)
     sa = scheme_arrays(rows_s, grid, BATCH_SCHEME, interval, alpha)
     sr = scaled_arrays(sa.interval, sa.P, sa.Q, sa.lo, sa.hi, sa.bound_interval, sa.bound_P,
                        sa.bound_Q, sa.bound_hi, sa.scale)
@@ -318,4 +333,5 @@ def unmet_speed(sr, fidx, fval, N: int, candidates) -> np.ndarray:
     return found
 
 
-__all__ = ["BATCH_SCHEME", "BatchResult", "CubicBatch", "solve_batch", "unsupported"]
+__all__ = ["BATCH_SCHEME", "BatchResult", "CubicBatch", "batch_rows", "solve_batch",
+           "unsupported"]

@@ -41,21 +41,28 @@ import dataclasses
 import time
 import weakref
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
+from ..constraints.base import PATH_ONLY
 from ..errors import ToptourError
 from ..model.path import PiecewiseCubicPath
+from ..topp import batch
+from ..topp.discretization import evaluation_points, scheme_arrays
+from ..topp.grid import make_grid
 from ..topp.registry import solve_discretization
 from ..topp.result import Status
 from ..topp.timing import TimingProblem
 from .evaluator import Answer, WorkerState
 from .exact.segments import (
+    _UNIT,
     FIRST,
     LAST,
     MID,
     SEPARABLE_SCHEMES,
     _mirror,
+    segment_batch,
     segment_classes,
     segment_coefficients,
     segment_discretization,
@@ -168,8 +175,6 @@ _ROW_CACHES: dict = {}
 @dataclass
 class _RowCache:
     rows: dict = dataclasses.field(default_factory=dict)
-    #: False once a segment showed first-order limits (no batched discretization)
-    batch: bool = True
 
 
 def _row_cache(state) -> _RowCache:
@@ -215,22 +220,24 @@ def _segment_one(state: WorkerState, kind: int, tup: tuple, count: int):
                                  b1 if kind == LAST else 0.0)
         disc = timing.discretize(count, state.inner.scheme)
     except ToptourError:
-        return None, False
+        return None
     if disc.infeasible:
-        return None, False
+        return None
     al, be, ga = halfplanes(disc)
     entry = _rows_entries(al, be, ga * disc.scale, count)[0]
     if entry is None:
-        return None, False
-    return (*entry, float(disc.fixed_value[0]), float(disc.fixed_value[-1])), \
-        disc.bound_interval.size == 0
+        return None
+    return (*entry, float(disc.fixed_value[0]), float(disc.fixed_value[-1]))
 
 
 def _segment_batch(state: WorkerState, keys: list, count: int):
-    """The rows of several segments from one discretization of them side by side (pieces
-    ``i`` on ``[i/K, (i+1)/K]``, each on its own ``count`` intervals), or None where that
-    does not apply (first-order limits, whose merged bounds at a grid point would mix two
-    pieces; or data that prove a piece infeasible): then one by one."""
+    """The rows of several segments (``count`` intervals each, rest or free at their ends),
+    discretized together by :mod:`toptour.topp.batch` (arrays (B, ...), the same functions as
+    one at a time), or None where that does not apply (another scheme's layout is fine; a
+    path-only limit is checked one by one)."""
+    prob = state.problem
+    if prob.limits.of_order(PATH_ONLY, 3):
+        return None
     K = len(keys)
     n = state.nodes.q.shape[1]
     coeffs = np.empty((K, 4, n))
@@ -239,21 +246,27 @@ def _segment_batch(state: WorkerState, keys: list, count: int):
         sel = np.flatnonzero(kinds == kind)
         idx = np.array([keys[i][1] for i in sel])
         coeffs[sel] = segment_coefficients(kind, state.nodes.q[idx])
-    pts = np.concatenate([coeffs[:, 0], coeffs[-1:].sum(axis=1)])
-    coeffs *= (float(K) ** np.arange(4))[None, :, None]  # sigma = K (s - knot)
-    try:
-        path = PiecewiseCubicPath(knots=np.linspace(0.0, 1.0, K + 1), points=pts,
-                                  coeffs=coeffs)
-        timing = TimingProblem(path=path, robot=state.problem.robot,
-                               limits=state.problem.limits, boundary_speed=(0.0, 0.0))
-        disc = timing.discretize(K * count, state.inner.scheme)
-    except ToptourError:
-        return None
-    if disc.infeasible or disc.bound_interval.size:
-        return None
+    scheme = state.inner.scheme
+    grid = make_grid(_UNIT, count)
+    interval, alpha, _, _ = evaluation_points(grid, scheme)
+    rows, _ = batch.batch_rows(prob.robot, prob.limits, segment_batch(coeffs), grid, scheme)
+    sa = scheme_arrays(rows, grid, scheme, interval, alpha)
+    # the pieces side by side as one discretization in units where each piece's a is
+    # a / scale_b (halfplanes normalises every row, so only these units matter)
+    sig = np.asarray(sa.scale, dtype=float)
+    off = (np.arange(K) * count)[:, None]
+    R = sa.P.shape[-1]
+    flat = SimpleNamespace(
+        n_intervals=K * count, scale=1.0,
+        interval=(off + sa.interval[None]).ravel(),
+        P=(sa.P * sig[:, None, None]).reshape(-1, R), Q=(sa.Q * sig[:, None, None]).reshape(
+            -1, R), lo=sa.lo.reshape(-1, R), hi=sa.hi.reshape(-1, R),
+        bound_interval=(off + sa.bound_interval[None]).ravel(),
+        bound_P=(sa.bound_P * sig[:, None]).ravel(), bound_Q=(sa.bound_Q * sig[:, None]).ravel(),
+        bound_hi=sa.bound_hi.ravel())
     unlinked = (np.arange(1, K * count) % count) == 0
-    al, be, ga = halfplanes(disc, unlinked)
-    ga = ga * (disc.scale * K ** 2)  # a_sigma = K^2 a_s
+    al, be, ga = halfplanes(flat, unlinked)
+    ga = ga * np.repeat(sig, count)[:, None]  # back to 1/s^2 in sigma
     return [None if e is None else (*e, 0.0, 0.0) for e in _rows_entries(al, be, ga, count)]
 
 
@@ -282,8 +295,8 @@ def segment_rows(state: WorkerState, keys: list) -> list:
     todo = [k for k in dict.fromkeys(keys) if k not in cache]
     if todo:
         b0, b1 = state.problem.boundary_speed
-        batchable = [k for k in todo if rc.batch
-                     and (k[0] == MID or (k[0] == FIRST and b0 == 0) or (k[0] == LAST
+        batchable = [k for k in todo
+                     if (k[0] == MID or (k[0] == FIRST and b0 == 0) or (k[0] == LAST
                                                                          and b1 == 0))]
         by_count: dict = {}
         for k in batchable:
@@ -297,9 +310,7 @@ def segment_rows(state: WorkerState, keys: list) -> list:
                 done.update(zip(ks, rows, strict=True))
         for k in todo:
             if k not in done:
-                done[k], separable = _segment_one(state, *k)
-                if not separable:
-                    rc.batch = False  # first-order limits: one by one from now on
+                done[k] = _segment_one(state, *k)
         out = [done[k] if k in done else cache[k] for k in keys]
         while cache and len(cache) + len(done) > ROW_CACHE_SIZE:
             cache.pop(next(iter(cache)))  # the oldest first
