@@ -3,6 +3,7 @@ budgets."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 
@@ -217,7 +218,16 @@ def _speed_limited(n, seed):
                                     boundary_speed=(0.0, 0.0))
 
 
-@pytest.mark.parametrize("limits", ["torque", "torque+speed"])
+def _position_limited(n, seed):
+    """Joint limits just outside the points: some windows' paths overshoot them."""
+    from toptour.constraints.limits import PositionLimit
+
+    base = random_planar_example(n, seed=seed)
+    lo, hi = base.points.min(axis=0) - 0.25, base.points.max(axis=0) + 0.25
+    return dataclasses.replace(base, constraints=(PositionLimit(lo, hi),))
+
+
+@pytest.mark.parametrize("limits", ["torque", "torque+speed", "torque+position"])
 def test_reach_windows_from_segment_rows_match_the_window_programs(limits, monkeypatch):
     """A window's rows assembled from its segments' cached rows (discretized in batches)
     time it as its own discretization does, and
@@ -227,7 +237,9 @@ def test_reach_windows_from_segment_rows_match_the_window_programs(limits, monke
     from toptour.tour.reach import reach_times, reach_times_reference
 
     n = 14
-    prob = random_planar_example(n, seed=12) if limits == "torque" else _speed_limited(n, 12)
+    make = {"torque": lambda n, s: random_planar_example(n, seed=s),
+            "torque+speed": _speed_limited, "torque+position": _position_limited}[limits]
+    prob = make(n, 12)
     ev, _ = make_evaluator(prob, n_grid=12 * (n - 1), workers=1)
     inc = Incremental(ev, margin=1)
     rng = np.random.default_rng(13)
@@ -240,6 +252,8 @@ def test_reach_windows_from_segment_rows_match_the_window_programs(limits, monke
     fast, fast_prof = reach_times(discs, profiles=True)
     fin = np.isfinite(ref)
     assert fin.sum() >= 10 and np.array_equal(np.isfinite(fast), fin)
+    if limits == "torque+position":  # some windows leave the joint limits
+        assert any("position limit" in (d.infeasible or "") for d in discs)
     assert np.allclose(fast[fin], ref[fin], rtol=1e-12)
     for p, q in zip(fast_prof, ref_prof, strict=True):
         if q is not None:

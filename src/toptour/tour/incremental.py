@@ -233,10 +233,10 @@ def _segment_one(state: WorkerState, kind: int, tup: tuple, count: int):
 def _segment_batch(state: WorkerState, keys: list, count: int):
     """The rows of several segments (``count`` intervals each, rest or free at their ends),
     discretized together by :mod:`toptour.topp.batch` (arrays (B, ...), the same functions as
-    one at a time), or None where that does not apply (another scheme's layout is fine; a
-    path-only limit is checked one by one)."""
+    one at a time; a piece that leaves the joint position limits is infeasible, None, as one
+    at a time), or None with third-order limits (then one by one)."""
     prob = state.problem
-    if prob.limits.of_order(PATH_ONLY, 3):
+    if prob.limits.of_order(3):
         return None
     K = len(keys)
     n = state.nodes.q.shape[1]
@@ -249,7 +249,8 @@ def _segment_batch(state: WorkerState, keys: list, count: int):
     scheme = state.inner.scheme
     grid = make_grid(_UNIT, count)
     interval, alpha, _, _ = evaluation_points(grid, scheme)
-    rows, _ = batch.batch_rows(prob.robot, prob.limits, segment_batch(coeffs), grid, scheme)
+    paths = segment_batch(coeffs)
+    rows, _ = batch.batch_rows(prob.robot, prob.limits, paths, grid, scheme)
     sa = scheme_arrays(rows, grid, scheme, interval, alpha)
     # the pieces side by side as one discretization in units where each piece's a is
     # a / scale_b (halfplanes normalises every row, so only these units matter)
@@ -267,7 +268,11 @@ def _segment_batch(state: WorkerState, keys: list, count: int):
     unlinked = (np.arange(1, K * count) % count) == 0
     al, be, ga = halfplanes(flat, unlinked)
     ga = ga * np.repeat(sig, count)[:, None]  # back to 1/s^2 in sigma
-    return [None if e is None else (*e, 0.0, 0.0) for e in _rows_entries(al, be, ga, count)]
+    out = [None if e is None else (*e, 0.0, 0.0) for e in _rows_entries(al, be, ga, count)]
+    if prob.limits.of_order(PATH_ONLY):  # a piece that leaves the joint limits: infeasible
+        out = [None if prob.limits.path_violation(paths.path(b)) else e
+               for b, e in enumerate(out)]
+    return out
 
 
 def segment_rows(state: WorkerState, keys: list) -> list:
