@@ -44,6 +44,20 @@ def read_text(path, kind: str, what: str = "read") -> str:
     return text
 
 
+try:  # compiled loops (numba, on-disk cache); without numba they run as plain Python
+    from numba import njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    HAVE_NUMBA = False
+
+    def njit(*args, **kwargs):
+        """Stands for numba's ``njit`` without numba: the function itself, uncompiled."""
+        if args and callable(args[0]):
+            return args[0]
+        return lambda f: f
+
+
 def lazy_module(name: str):
     """The module ``name``, its body run on first attribute access (importlib's LazyLoader).
 

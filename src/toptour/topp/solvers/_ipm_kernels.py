@@ -13,18 +13,7 @@ import math
 
 import numpy as np
 
-try:
-    from numba import njit
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    HAVE_NUMBA = False
-
-    def njit(*args, **kwargs):
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
-
+from ..._util import HAVE_NUMBA, njit  # noqa: F401 - HAVE_NUMBA re-exported
 
 INF = np.inf
 
