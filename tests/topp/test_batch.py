@@ -189,12 +189,12 @@ def test_orders_whose_path_leaves_the_position_limits_take_the_general_path():
 @pytest.mark.parametrize("scheme", ["hull", "endpoints", "interpolation", "midpoint"])
 def test_path_data_at_distinct_points_gives_the_rows_at_every_point(scheme):
     from toptour.constraints.base import PathData
-    from toptour.topp.discretization import distinct_points, evaluation_points
+    from toptour.topp.discretization import distinct_points, scheme_points
 
     prob = toptour.paper_example(knot_speed=2.0)
     timing = prob.timing(np.random.default_rng(4).permutation(prob.n_points))
     grid = make_grid(timing.path.knots, 60)
-    _, _, s_eval, seg_eval = evaluation_points(grid, scheme)
+    _, _, s_eval, seg_eval = scheme_points(grid, scheme)
     s_u, seg_u, index = distinct_points(grid, scheme)
     full = timing.limits.rows(PathData(timing.path, timing.robot, s_eval, seg_eval))
     once = timing.limits.rows(PathData(timing.path, timing.robot, s_u, seg_u)).take(index)

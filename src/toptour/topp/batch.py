@@ -1,8 +1,9 @@
-"""Many one-piece timing programs on one grid: discretized, solved and certified together.
+"""Many timing programs on one grid: discretized, solved and certified together.
 
-The exact search's tables time every 4-tuple of nodes as a segment program
-(:mod:`toptour.tour.exact.segments`): 71,280 programs of 20 intervals each for the paper
-example with both elbow branches. Through the general path (one
+A search times many paths on one grid: a generation's orders (:func:`toptour.tour.evaluator.
+solve_tours`), or the exact search's tables, every 4-tuple of nodes as a one-piece segment
+program (:mod:`toptour.tour.exact.segments`): 71,280 programs of 20 intervals each for the
+paper example with both elbow branches. Through the general path (one
 :class:`~toptour.topp.timing.TimingProblem`, :class:`~toptour.topp.discretization.Discretization`,
 solve and :func:`~toptour.topp.certify.check` each) a program costs about 1.1 ms, nearly all
 of it numpy's per-call overhead on arrays of a few hundred entries: the interior-point
@@ -33,7 +34,7 @@ import numpy as np
 from ..constraints.base import PATH_ONLY, PathData
 from ..model.path import cubic_derivatives
 from .certify import DENSE_U, GRID_TOL, N_DENSE, _values, coarse_intervals, dense_samples
-from .discretization import distinct_points, evaluation_points, scheme_arrays
+from .discretization import distinct_points, layout, scheme_arrays, scheme_points
 from .registry import REFINE_TOL
 from .scaling import scaled_arrays
 from .solvers import _ipm_kernels as _k
@@ -159,13 +160,16 @@ def _fixed(robot, batch, grid, prescribed):
     return index, value, ok
 
 
-def batch_rows(robot, limits, paths: CubicBatch, grid, scheme: str = BATCH_SCHEME,
-               dense_u=None):
-    """The canonical rows of every path at the scheme's evaluation points
-    (:func:`~toptour.topp.discretization.evaluation_points`; the path data once per distinct
-    point) and, with ``dense_u``, at those fractions of every interval
-    (:func:`~toptour.topp.certify.dense_samples`): RowSets of arrays (B, E, R) and (B, D, R)
-    (None without ``dense_u``), from one evaluation of the path data."""
+def batch_scheme(robot, limits, paths: CubicBatch, grid, scheme: str = BATCH_SCHEME,
+                 dense_u=None):
+    """The scheme's rows of every path (:func:`~toptour.topp.discretization.scheme_arrays`,
+    arrays (B, ...)), from one evaluation of the path data (once per distinct point).
+
+    Returns ``(arrays, rows, dense)``: the :class:`SchemeArrays`, the canonical rows at
+    :func:`~toptour.topp.discretization.scheme_points` (B, E, R) and, with ``dense_u``, at
+    those fractions of every interval (:func:`~toptour.topp.certify.dense_samples`; (B, D, R),
+    else None).
+    """
     B = paths.coeffs.shape[0]
     N = grid.n_intervals
     s_u, seg_u, index = distinct_points(grid, scheme)
@@ -178,7 +182,9 @@ def batch_rows(robot, limits, paths: CubicBatch, grid, scheme: str = BATCH_SCHEM
                                 paths.piece(np.repeat(np.arange(B), K), np.tile(seg, B))))
     rows = rows.batched(B)
     rows_s = rows.take(slice(0, K1)).take(index)
-    return rows_s, (rows.take(slice(K1, None)) if dense_u is not None else None)
+    interval, alpha, _, _ = layout(grid, scheme)
+    return (scheme_arrays(rows_s, grid, scheme, interval, alpha), rows_s,
+            rows.take(slice(K1, None)) if dense_u is not None else None)
 
 
 def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
@@ -207,17 +213,14 @@ def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
     options = _ipm.IpmOptions() if options is None else options
     B = paths.coeffs.shape[0]
     N = grid.n_intervals
-    batch = paths
-    interval, alpha, _, _ = evaluation_points(grid, BATCH_SCHEME)
     kd, ud, _, _, _, _ = dense_samples(grid, np.zeros(N + 1), np.zeros(N), u=DENSE_U)
-    rows_s, rows_d = batch_rows(robot, limits, paths, grid, BATCH_SCHEME, DENSE_U)
-    sa = scheme_arrays(rows_s, grid, BATCH_SCHEME, interval, alpha)
+    sa, rows_s, rows_d = batch_scheme(robot, limits, paths, grid, BATCH_SCHEME, DENSE_U)
     sr = scaled_arrays(sa.interval, sa.P, sa.Q, sa.lo, sa.hi, sa.bound_interval, sa.bound_P,
                        sa.bound_Q, sa.bound_hi, sa.scale)
-    fidx, fval, reachable = _fixed(robot, batch, grid, prescribed)
+    fidx, fval, reachable = _fixed(robot, paths, grid, prescribed)
     fval = fval / sr.sigma[:, None]
     if limits.of_order(PATH_ONLY):  # a path that leaves them: the general path says where
-        reachable &= ~np.array([bool(limits.path_violation(batch.path(b))) for b in range(B)])
+        reachable &= ~np.array([bool(limits.path_violation(paths.path(b))) for b in range(B)])
 
     a = np.zeros((B, N + 1))
     solved = np.zeros(B, bool)
@@ -240,8 +243,7 @@ def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
     solved &= np.isfinite(duration)
 
     # the certificate (certify.check): the scheme's points, then the dense ones
-    i_s = np.concatenate([interval, np.arange(N)])
-    al_s = np.concatenate([alpha, np.full(N, 0.5)])
+    i_s, al_s, _, _ = scheme_points(grid, BATCH_SCHEME)
     a_e = al_s * a[:, i_s] + (1 - al_s) * a[:, i_s + 1]
     worst_grid = rows_s.ratios(a_e, bb[:, i_s]).max(axis=(1, 2))
     v_scheme, _ = _values(rows_s, a_e, bb[:, i_s])
@@ -257,8 +259,8 @@ def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
         a0, a1 = a[pb, pk][:, None], a[pb, pk + 1][:, None]
         a_f = np.maximum(a0 + (a1 - a0) * u, 0.0).ravel()
         b_f = np.repeat(bb[pb, pk], N_DENSE)
-        rows_f = limits.rows(PathData(batch, robot, s_f.ravel(),
-                                      np.repeat(batch.piece(pb, grid.segment[pk]), N_DENSE)))
+        rows_f = limits.rows(PathData(paths, robot, s_f.ravel(),
+                                      np.repeat(paths.piece(pb, grid.segment[pk]), N_DENSE)))
         w_f = rows_f.ratios(a_f, b_f).max(axis=1) if rows_f.n_rows else np.zeros(a_f.size)
         np.maximum.at(worst_dense, np.repeat(pb, N_DENSE), w_f)
     worst = np.where(solved, np.maximum(worst_grid, worst_dense), np.nan)
@@ -333,5 +335,5 @@ def unmet_speed(sr, fidx, fval, N: int, candidates) -> np.ndarray:
     return found
 
 
-__all__ = ["BATCH_SCHEME", "BatchResult", "CubicBatch", "batch_rows", "solve_batch",
+__all__ = ["BATCH_SCHEME", "BatchResult", "CubicBatch", "batch_scheme", "solve_batch",
            "unsupported"]

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constraints.base import FIRST_ORDER
-from .discretization import DENSE_SCHEMES, layout, pairs
+from .discretization import DENSE_SCHEMES, pairs, scheme_points
 
 #: allowed limit use at the scheme's own points (solver tolerance, relative to the limit)
 GRID_TOL = 1e-6
@@ -100,18 +100,6 @@ def dense_samples(grid, a, b, n_dense: int = N_DENSE, u=None):
     s = np.minimum(s, grid.s[k + 1])
     a_d = np.maximum(a[k] + (a[k + 1] - a[k]) * uu, 0.0)
     return k, uu, s, grid.segment[k], a_d, b[k]
-
-
-def _scheme_points(disc):
-    """The scheme's own evaluation points: (interval, alpha, s, segment)."""
-    interval, alpha, s_eval, seg_eval = layout(disc.grid, disc.scheme)
-    if disc.scheme == "hull":
-        N = disc.n_intervals
-        interval = np.concatenate([interval, np.arange(N)])
-        alpha = np.concatenate([alpha, np.full(N, 0.5)])
-        s_eval = np.concatenate([s_eval, 0.5 * (disc.grid.s[:-1] + disc.grid.s[1:])])
-        seg_eval = np.concatenate([seg_eval, disc.grid.segment])
-    return interval, alpha, s_eval, seg_eval
 
 
 def _worst(ratios, names, s):
@@ -185,7 +173,7 @@ def coarse_intervals(v_scheme, v, lim, k, u, N: int) -> np.ndarray:
 
 def _examine(disc, a, b, points, dense, dense_u):
     timing = disc.timing
-    interval, alpha, s_eval, seg_eval = _scheme_points(disc)
+    interval, alpha, s_eval, seg_eval = scheme_points(disc.grid, disc.scheme)
     if points is not None:
         interval, alpha, s_eval, seg_eval = (x[points] for x in (interval, alpha, s_eval,
                                                                  seg_eval))

@@ -310,12 +310,16 @@ def scheme_arrays(rows: RowSet, grid: Grid, scheme: str, interval, alpha) -> Sch
                         bound_P=bP, bound_Q=bQ, bound_hi=bhi, scale=scale, rows=rows)
 
 
-def evaluation_points(grid: Grid, scheme: str):
-    """:func:`layout` with, for ``"hull"``, the N interval midpoints appended to the
-    evaluation points (s, segment): (interval, alpha, s_eval, seg_eval) with interval and
-    alpha for the scheme's rows (E,) and s_eval, seg_eval (E + N,) for hull."""
+def scheme_points(grid: Grid, scheme: str):
+    """Where the scheme evaluates the path data: :func:`layout`'s points and, for ``"hull"``,
+    the N interval midpoints after them (alpha 1/2): (interval, alpha, s, segment), each
+    (E,) or (E + N,). The scheme's rows (:func:`scheme_arrays`) take :func:`layout`'s
+    interval and alpha; the certificate checks all of these points."""
     interval, alpha, s_eval, seg_eval = layout(grid, scheme)
     if scheme == "hull":  # one evaluation of the path data at the ends and the midpoints
+        N = grid.n_intervals
+        interval = np.concatenate([interval, np.arange(N)])
+        alpha = np.concatenate([alpha, np.full(N, 0.5)])
         s_eval = np.concatenate([s_eval, 0.5 * (grid.s[:-1] + grid.s[1:])])
         seg_eval = np.concatenate([seg_eval, grid.segment])
     return interval, alpha, s_eval, seg_eval
@@ -323,12 +327,12 @@ def evaluation_points(grid: Grid, scheme: str):
 
 @lru_cache(maxsize=64)
 def distinct_points(grid: Grid, scheme: str):
-    """The distinct (s, segment) pairs of :func:`evaluation_points` and where each of its
+    """The distinct (s, segment) pairs of :func:`scheme_points` and where each of its
     points is among them: (s (D,), segment (D,), index (E + N,) or (E,)). Interior grid points
     off the knots end one interval and start the next on the same segment, so the ``"hull"``
     and ``"endpoints"`` layouts evaluate the path data there once, not twice (600 -> 410
     points at N = 200 over 10 segments for ``"hull"``). Cached per grid (grids are cached)."""
-    _, _, s_eval, seg_eval = evaluation_points(grid, scheme)
+    _, _, s_eval, seg_eval = scheme_points(grid, scheme)
     u, index = np.unique(s_eval + 1j * seg_eval, return_inverse=True)
     out = (u.real.copy(), u.imag.astype(int), index.ravel())
     for a in out:
@@ -341,7 +345,7 @@ def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
     if not np.array_equal(grid.s[grid.knot_index], timing.path.knots):
         raise ProblemError("grid: its knot_index does not point at the path's knots")
     infeasible = timing.limits.path_violation(timing.path)
-    interval, alpha, _, _ = evaluation_points(grid, scheme)
+    interval, alpha, _, _ = layout(grid, scheme)
     s_u, seg_u, index = distinct_points(grid, scheme)
     rows = timing.limits.rows(PathData(timing.path, timing.robot, s_u, seg_u)).take(index)
     sa = scheme_arrays(rows, grid, scheme, interval, alpha)
@@ -369,5 +373,5 @@ def bare_discretization(timing, grid: Grid, scheme: str) -> Discretization:
 
 
 __all__ = ["DENSE_SCHEMES", "Discretization", "NO_BOUND", "SCHEMES", "SchemeArrays",
-           "bare_discretization", "bernstein_middle", "discretize_on", "evaluation_points",
-           "layout", "pairs", "scheme_arrays", "speed_bounds"]
+           "bare_discretization", "bernstein_middle", "discretize_on",
+           "layout", "pairs", "scheme_arrays", "scheme_points", "speed_bounds"]

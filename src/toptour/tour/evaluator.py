@@ -63,6 +63,17 @@ def solve_tour(state: WorkerState, tour) -> Answer:
         return Answer(float("inf"), Status.INVALID, f"{type(exc).__name__}: {exc}")
 
 
+def settled_answers(res) -> list[Answer | None]:
+    """The :class:`Answer` of each program a :func:`toptour.topp.batch.solve_batch` result
+    settled (optimal, or infeasible with its message), None for the others."""
+    out: list = [None] * res.settled.size
+    for j in np.flatnonzero(res.settled).tolist():
+        msg = res.infeasible.get(j)
+        out[j] = (Answer(float(res.duration[j]), Status.OPTIMAL, "optimal") if msg is None
+                  else Answer(float("inf"), Status.INFEASIBLE, msg))
+    return out
+
+
 def solve_tours(state: WorkerState, tours) -> list[Answer]:
     """Worker task: the :class:`Answer` of each tour of a chunk, as :func:`solve_tour` gives it.
 
@@ -95,11 +106,8 @@ def solve_tours(state: WorkerState, tours) -> list[Answer]:
                                      first.path.knots)
             res = batch.solve_batch(prob.robot, prob.limits, paths, grid,
                                     first.prescribed_speeds(grid), opts)
-            for j in np.flatnonzero(res.settled):
-                msg = res.infeasible.get(int(j))
-                out[members[j][0]] = (
-                    Answer(float(res.duration[j]), Status.OPTIMAL, "optimal") if msg is None
-                    else Answer(float("inf"), Status.INFEASIBLE, msg))
+            for (i, _), ans in zip(members, settled_answers(res), strict=True):
+                out[i] = ans
     return [a if a is not None else solve_tour(state, t) for a, t in zip(out, tours,
                                                                          strict=True)]
 

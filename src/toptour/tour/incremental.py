@@ -49,7 +49,6 @@ from ..constraints.base import PATH_ONLY
 from ..errors import ToptourError
 from ..model.path import PiecewiseCubicPath
 from ..topp import batch
-from ..topp.discretization import evaluation_points, scheme_arrays
 from ..topp.grid import make_grid
 from ..topp.registry import solve_discretization
 from ..topp.result import Status
@@ -248,10 +247,8 @@ def _segment_batch(state: WorkerState, keys: list, count: int):
         coeffs[sel] = segment_coefficients(kind, state.nodes.q[idx])
     scheme = state.inner.scheme
     grid = make_grid(_UNIT, count)
-    interval, alpha, _, _ = evaluation_points(grid, scheme)
     paths = segment_batch(coeffs)
-    rows, _ = batch.batch_rows(prob.robot, prob.limits, paths, grid, scheme)
-    sa = scheme_arrays(rows, grid, scheme, interval, alpha)
+    sa, _, _ = batch.batch_scheme(prob.robot, prob.limits, paths, grid, scheme)
     # the pieces side by side as one discretization in units where each piece's a is
     # a / scale_b (halfplanes normalises every row, so only these units matter)
     sig = np.asarray(sa.scale, dtype=float)

@@ -29,7 +29,7 @@ from ...topp.grid import make_grid
 from ...topp.registry import solve_discretization
 from ...topp.result import Status
 from ...topp.timing import TimingProblem
-from ..evaluator import Answer, WorkerState
+from ..evaluator import Answer, WorkerState, settled_answers
 from ..nodes import NodeSet
 
 #: schemes whose every row reads one interval's own segment (so the program separates)
@@ -147,11 +147,7 @@ def solve_segments(state: WorkerState, items) -> list[Answer]:
                                     segment_batch(segment_coefficients(kind, P)),
                                     make_grid(_UNIT, count), segment_prescribed(count, v0, v1),
                                     opts)
-            for i in np.flatnonzero(res.settled):
-                msg = res.infeasible.get(int(i))
-                out[start + i] = (Answer(float(res.duration[i]), Status.OPTIMAL, "optimal")
-                                  if msg is None else
-                                  Answer(float("inf"), Status.INFEASIBLE, msg))
+            out[start:stop] = settled_answers(res)
             start = stop
     return [a if a is not None else solve_segment(state, it)
             for a, it in zip(out, items, strict=True)]
