@@ -347,3 +347,56 @@ def test_one_joint_urdf_gives_column_arrays_and_solves():
     prob = TraversalProblem(robot, [[0.0], [1.0], [0.4]])
     r = prob.evaluate([0, 1, 2], n_grid=30)
     assert r.status == "optimal" and r.limit_ratios()["worst"] <= 1.005
+
+
+def _pinocchio_path_dynamics(robot, q, dq, ddq):
+    """Three pinocchio RNEA calls per configuration: g, M q' (+ g), M q'' + C q' (+ g)."""
+    qp = robot.to_pinocchio(q).T
+    out = []
+    for k in range(q.shape[0]):
+        g = pin.rnea(robot.model, robot.data, qp[k], np.zeros(robot.n_dof), np.zeros(robot.n_dof))
+        m = pin.rnea(robot.model, robot.data, qp[k], np.zeros(robot.n_dof), dq[k]) - g
+        c = pin.rnea(robot.model, robot.data, qp[k], dq[k], ddq[k]) - g
+        out.append((m, c, g))
+    return [np.array(x) for x in zip(*out, strict=True)]
+
+
+def _prismatic_urdf():
+    """The planar test arm with a prismatic second joint and rotational inertia on both links."""
+    text = PLANAR_URDF.read_text()
+    text = text.replace('<joint name="joint2" type="revolute">', '<joint name="joint2" '
+                        'type="prismatic">').replace(
+        'upper="6.283185307179586" effort="140" velocity="10"/>\n  </joint>\n  <link '
+        'name="link2">', 'upper="0.5" effort="140" velocity="10"/>\n  </joint>\n  <link '
+        'name="link2">')
+    text = text.replace('<axis xyz="0 -1 0"/>\n    <limit lower="-6.283185307179586" '
+                        'upper="0.5"', '<axis xyz="0.6 0 0.8"/>\n    <limit lower="-0.5" '
+                        'upper="0.5"')
+    text = text.replace('ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"',
+                        'ixx="0.3" ixy="0.01" ixz="-0.02" iyy="0.2" iyz="0.03" izz="0.1"')
+    assert 'type="prismatic"' in text and 'upper="0.5"' in text and 'ixx="0.3"' in text
+    return text
+
+
+def test_compiled_path_dynamics_equal_pinocchio(arm):
+    """The compiled serial-chain RNEA (model/_chain.py, three passes on shared kinematics)
+    against three pinocchio.rnea calls per configuration: the six-axis arm, the arm with a
+    locked joint, with gravity changed and rotor inertia (armature) added, the planar URDF, and
+    a prismatic joint with full rotational inertias."""
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(11)
+    locked = UrdfRobot.from_urdf(six_axis_urdf_path(), tool_frame=arm.tool_frame,
+                                 locked_joints={arm.model.names[3]: -0.4})
+    tilted = six_axis_robot(gravity=[1.0, -2.0, -9.0])
+    tilted.model.armature[:] = rng.uniform(0.01, 0.2, 6)
+    tilted._read_bodies()
+    prismatic = UrdfRobot.from_urdf(_prismatic_urdf())
+    assert not prismatic.revolute[1]
+    for robot in (arm, locked, tilted, UrdfRobot.from_urdf(PLANAR_URDF), prismatic):
+        assert robot._bodies is not None
+        q, dq, ddq = random_states(rng, 40, robot.n_dof, scale=2.0)
+        m, c, g = robot.path_dynamics(q, dq, ddq)
+        ref = _pinocchio_path_dynamics(robot, q, dq, ddq)
+        for x, r in zip((m, c, g), ref, strict=True):
+            assert np.abs(r).max() > 0.1
+            np.testing.assert_allclose(x, r, rtol=0, atol=1e-11 * (1 + np.abs(r).max()))

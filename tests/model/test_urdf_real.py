@@ -132,3 +132,22 @@ def test_redundant_ik_is_deterministic_and_closest():
     d = np.linalg.norm(sols - ref, axis=1)
     assert np.argmin(d) == 0 and len(sols) >= 5
     np.testing.assert_allclose(sols[0], firsts[0], atol=1e-7)
+
+
+@needs_erd
+@pytest.mark.parametrize("name, tool, locked", [
+    ("ur5", "tool0", None), ("panda", "panda_hand_tcp", FINGERS),
+    ("kinova", "j2s6s200_end_effector", None)])
+def test_compiled_path_dynamics_on_real_arms(name, tool, locked):
+    """The compiled RNEA (every joint of these arms is on one chain) against pinocchio's: the
+    Jaco2's continuous joints, the Panda with its fingers locked."""
+    pytest.importorskip("numba")
+    robot = UrdfRobot.from_urdf(example_robot_urdf(name), tool, locked_joints=locked)
+    assert robot._bodies is not None
+    rng = np.random.default_rng(3)
+    q, dq, ddq = rng.uniform(-2, 2, (3, 30, robot.n_dof))
+    got = robot.path_dynamics(q, dq, ddq)
+    robot._bodies = None  # pinocchio's batched RNEA
+    ref = robot.path_dynamics(q, dq, ddq)
+    for x, r in zip(got, ref, strict=True):
+        np.testing.assert_allclose(x, r, rtol=0, atol=1e-10 * (1 + np.abs(r).max()))

@@ -271,6 +271,7 @@ class UrdfRobot(Robot):
         self._read_joints(pin)
         self._set_tool_frame(pin, tool_frame)
         self._set_limits(position_lower, position_upper, velocity_limit, effort_limit)
+        self._read_bodies()
         self._pool = None
         if hasattr(pin, "rneaInParallel") and hasattr(pin, "ModelPool"):
             self._pool = pin.ModelPool(model, self.n_threads)
@@ -319,6 +320,28 @@ class UrdfRobot(Robot):
                                       for j in range(model.njoints)])
         self._placement_p = np.array([np.asarray(model.jointPlacements[j].translation)
                                       for j in range(model.njoints)])
+
+    def _read_bodies(self):
+        """The arguments of the compiled path dynamics (:func:`toptour.model._chain.
+        chain_path_dynamics`) when the whole model is one serial chain whose joint j moves
+        coordinate j - 1 (every arm here: UR5, Panda, Jaco2, the six-axis example), else
+        None (pinocchio's RNEA then)."""
+        model = self.model
+        js = range(1, model.njoints)
+        serial = all(int(model.parents[j]) == j - 1 and int(self._idx_v[j]) == j - 1
+                     for j in js)
+        self._bodies = None
+        if not (serial and _chain.HAVE_NUMBA):
+            return
+        c = np.ascontiguousarray
+        self._bodies = (
+            np.array([self._kind[j] == "R" for j in js]), c(self._axis[1:], dtype=float),
+            c(self._placement_R[1:], dtype=float), c(self._placement_p[1:], dtype=float),
+            np.array([float(model.inertias[j].mass) for j in js]),
+            c([np.asarray(model.inertias[j].lever, dtype=float) for j in js]),
+            c([np.asarray(model.inertias[j].inertia, dtype=float) for j in js]),
+            c(np.asarray(model.armature, dtype=float).reshape(self.n_dof)),
+            c(np.asarray(model.gravity.linear, dtype=float)))
 
     def leaf_frames(self) -> list[str]:
         """Frames with no child frame that some joint moves: the candidates for the tool."""
@@ -471,16 +494,26 @@ class UrdfRobot(Robot):
     def path_dynamics(self, q, dq, ddq):
         """``m, c, g`` of ``tau = m b + c a + g`` along a path, each (K, n) in N·m.
 
-        Three batched RNEA passes, ``g = ID(q, 0, 0)``, ``m = ID(q, 0, q') - g``,
-        ``c = ID(q, q', q'') - g`` (as the base class). Measured on the six-axis example
-        (K = 3000 points, one core, ``benchmarks/inner.py --robot six-axis``): 6.7 ms
-        (2.2 µs per point for all three), against 14 ms for a Python loop of
-        ``computeGeneralizedGravity`` + ``crba`` (``m = M q'``) + ``rnea`` per point and
-        18 ms for a loop of three ``rnea`` calls per point.
+        A serial chain (every arm here) runs one compiled recursive Newton-Euler loop with
+        the three passes on shared kinematics (:func:`toptour.model._chain.
+        chain_path_dynamics`; equal to pinocchio's to 1e-12 relative, tested); otherwise
+        three batched pinocchio RNEA passes, ``g = ID(q, 0, 0)``, ``m = ID(q, 0, q') - g``,
+        ``c = ID(q, q', q'') - g`` (as the base class). On the six-axis example at 810 points
+        (one order's scheme and certificate points at N = 200): 0.87 ms compiled, 2.0 ms by
+        pinocchio's batched RNEA (measured earlier at 3000 points: batched 6.7 ms, a Python
+        loop of three ``rnea`` calls per point 18 ms).
         """
         q, _ = as_rows(q, self.n_dof)
         dq, _ = as_rows(dq, self.n_dof, "dq")
         ddq, _ = as_rows(ddq, self.n_dof, "ddq")
+        if self._bodies is not None:
+            K = q.shape[0]
+            m, c, g = np.empty((K, self.n_dof)), np.empty((K, self.n_dof)), np.empty(
+                (K, self.n_dof))
+            f = np.ascontiguousarray
+            _chain.chain_path_dynamics(f(q, dtype=float), f(dq, dtype=float),
+                                       f(ddq, dtype=float), *self._bodies, m, c, g)
+            return m, c, g
         zero = np.zeros_like(q)
         g = self._rnea(q, zero, zero)
         m = self._rnea(q, zero, dq) - g
