@@ -272,6 +272,13 @@ def _stationary_points(c: np.ndarray, h: np.ndarray) -> np.ndarray:
     if d == 2:  # q' linear
         with np.errstate(divide="ignore", invalid="ignore"):
             roots[:, 0] = np.where(ok, -der[:, 0] / np.where(ok, lead, 1.0), np.nan)
+    elif d == 3 and ok.all():  # q' quadratic (every cubic path): the stable closed form
+        a2, b1, c0 = lead, der[:, 1], der[:, 0]
+        sq = np.sqrt((b1 * b1 - 4 * a2 * c0).astype(complex))
+        qq = -0.5 * (b1 + np.where(b1 >= 0, 1.0, -1.0) * sq)
+        roots[:, 0] = qq / a2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            roots[:, 1] = np.where(qq != 0, c0 / np.where(qq != 0, qq, 1.0), roots[:, 0])
     else:
         comp = np.zeros((S * n, d - 1, d - 1))
         comp[:, 1:, :-1] = np.eye(d - 2)

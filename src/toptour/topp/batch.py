@@ -33,8 +33,8 @@ import numpy as np
 
 from ..constraints.base import PATH_ONLY, PathData
 from ..model.path import cubic_derivatives
-from .certify import DENSE_U, GRID_TOL, N_DENSE, _values, coarse_intervals, dense_samples
-from .discretization import distinct_points, layout, scheme_arrays, scheme_points
+from .certify import DENSE_U, GRID_TOL, N_DENSE, _values, coarse_intervals
+from .discretization import distinct_points, interval_points, layout, scheme_arrays, scheme_points
 from .registry import REFINE_TOL
 from .scaling import scaled_arrays
 from .solvers import _ipm_kernels as _k
@@ -171,11 +171,10 @@ def batch_scheme(robot, limits, paths: CubicBatch, grid, scheme: str = BATCH_SCH
     else None).
     """
     B = paths.coeffs.shape[0]
-    N = grid.n_intervals
     s_u, seg_u, index = distinct_points(grid, scheme)
     sig, seg = s_u, seg_u
     if dense_u is not None:
-        _, _, s_d, seg_d, _, _ = dense_samples(grid, np.zeros(N + 1), np.zeros(N), u=dense_u)
+        _, _, s_d, seg_d = interval_points(grid, tuple(dense_u))
         sig, seg = np.concatenate([s_u, s_d]), np.concatenate([seg_u, seg_d])
     K1, K = s_u.size, sig.size
     rows = limits.rows(PathData(paths, robot, np.tile(sig, B),
@@ -213,7 +212,7 @@ def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
     options = _ipm.IpmOptions() if options is None else options
     B = paths.coeffs.shape[0]
     N = grid.n_intervals
-    kd, ud, _, _, _, _ = dense_samples(grid, np.zeros(N + 1), np.zeros(N), u=DENSE_U)
+    kd, ud, _, _ = interval_points(grid, DENSE_U)
     sa, rows_s, rows_d = batch_scheme(robot, limits, paths, grid, BATCH_SCHEME, DENSE_U)
     sr = scaled_arrays(sa.interval, sa.P, sa.Q, sa.lo, sa.hi, sa.bound_interval, sa.bound_P,
                        sa.bound_Q, sa.bound_hi, sa.scale)

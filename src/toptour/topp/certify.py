@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constraints.base import FIRST_ORDER
-from .discretization import DENSE_SCHEMES, pairs, scheme_points
+from . import _hull
+from .discretization import DENSE_SCHEMES, DENSE_U, interval_points, pairs, scheme_points
 
 #: allowed limit use at the scheme's own points (solver tolerance, relative to the limit)
 GRID_TOL = 1e-6
@@ -37,8 +38,6 @@ GRID_TOL = 1e-6
 DENSE_TOL = 5e-3
 #: resampling points per interval (ends included) of ``limit_ratios()``
 N_DENSE = 16
-#: where the certificate checks between grid points: the extrema of the hull's cubic remainder
-DENSE_U = (0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0))
 
 
 @dataclass(frozen=True)
@@ -92,14 +91,10 @@ class Certificate:
 def dense_samples(grid, a, b, n_dense: int = N_DENSE, u=None):
     """Points resampling every interval: (interval k, u, s, segment, a, b), each (N * n,):
     ``n_dense`` points per interval, ends included, or the fractions ``u`` of each."""
-    N = grid.n_intervals
     u = np.linspace(0.0, 1.0, max(int(n_dense), 2)) if u is None else np.asarray(u, float)
-    k = np.repeat(np.arange(N), u.size)
-    uu = np.tile(u, N)
-    s = (grid.s[:-1, None] + grid.ds[:, None] * u[None, :]).ravel()
-    s = np.minimum(s, grid.s[k + 1])
+    k, uu, s, seg = interval_points(grid, tuple(float(x) for x in u.ravel()))
     a_d = np.maximum(a[k] + (a[k + 1] - a[k]) * uu, 0.0)
-    return k, uu, s, grid.segment[k], a_d, b[k]
+    return k, uu, s, seg, a_d, b[k]
 
 
 def _worst(ratios, names, s):
@@ -139,7 +134,10 @@ def _dense(disc, a, b, v_scheme, dense_u):
     grid, timing = disc.grid, disc.timing
     N = grid.n_intervals
     k, u, s, seg, a_d, b_d = dense_samples(grid, a, b, u=dense_u)
-    rows = timing.rows_at(s, seg)
+    if disc.dense_rows is not None and np.array_equal(dense_u, DENSE_U):
+        rows = disc.dense_rows  # evaluated with the scheme's rows (discretize_on)
+    else:
+        rows = timing.rows_at(s, seg)
     v, lim = _values(rows, a_d, b_d)
     coarse = coarse_intervals(v_scheme, v, lim, k, u, N)
     if coarse.any():
@@ -191,6 +189,35 @@ def _examine(disc, a, b, points, dense, dense_u):
     return grid_part, _dense(disc, a, b, v_scheme, dense_u)
 
 
+def _hull_check(disc, a, b):
+    """:func:`_examine` and the two ``_worst`` of a ``"hull"`` profile, compiled
+    (:func:`toptour.topp._hull.hull_check`) from the rows the discretization kept; only the
+    coarse intervals' resampling (rare) goes through numpy. Returns ``(worst_grid, name,
+    s, worst_dense, dense name, dense s, coarse intervals)``."""
+    grid = disc.grid
+    rows, dense = disc.scheme_rows, disc.dense_rows
+    interval, alpha, s_eval, _ = scheme_points(grid, "hull")
+    kd, ud, s_d, _ = interval_points(grid, DENSE_U)
+    a = np.ascontiguousarray(a, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    wg, eg, jg, wd, ed, jd, coarse = _hull.hull_check(
+        rows.A, rows.B, rows.lo, rows.hi, rows.offset, rows.squared, interval, alpha,
+        dense.A, dense.B, dense.lo, dense.hi, dense.offset, kd, ud, a, b, REMAINDER_TOL,
+        HEADROOM_FACTOR)
+    names = rows.names
+    out_d = [float(wd), names[jd] if names else "", float(s_d[ed]) if s_d.size else 0.0]
+    n_coarse = int(coarse.sum())
+    if n_coarse:  # resample the coarse intervals at N_DENSE points, as _dense does
+        kk, _, sf, segf, af, bf = dense_samples(grid, a, b, N_DENSE)
+        sel = coarse[kk]
+        w, nm, sw = _worst(disc.timing.rows_at(sf[sel], segf[sel]).ratios(af[sel], bf[sel]),
+                           names, sf[sel])
+        if w > out_d[0]:
+            out_d = [w, nm, sw]
+    return (float(wg), names[jg] if names else "", float(s_eval[eg]) if names else 0.0,
+            *out_d, n_coarse)
+
+
 def check(disc, a, b, *, points=None, dense_u=DENSE_U, dense: bool | None = None,
           grid_tol: float = GRID_TOL, dense_tol: float = DENSE_TOL,
           refinements: int = 0) -> Certificate:
@@ -200,12 +227,19 @@ def check(disc, a, b, *, points=None, dense_u=DENSE_U, dense: bool | None = None
     over them; the RBF method uses its solve grid's points). ``dense`` defaults to whether the
     scheme promises the limits between grid points.
     """
-    (rows, r_grid, s_eval), found = _examine(disc, a, b, points, dense, dense_u)
-    worst_grid, name, s_w = _worst(r_grid, rows.names, s_eval)
-    worst_dense, n_points = None, 0
-    if found is not None:
-        k, u, s, rows_d, a_d, b_d, n_coarse = found
-        worst_dense, name_d, s_d = _worst(rows_d.ratios(a_d, b_d), rows_d.names, s)
+    if (points is None and dense in (None, True) and disc.scheme == "hull"
+            and disc.dense_rows is not None and disc.scheme_rows is not None
+            and _hull.HAVE_NUMBA and np.array_equal(dense_u, DENSE_U)):
+        worst_grid, name, s_w, worst_dense, name_d, s_d, n_coarse = _hull_check(disc, a, b)
+    else:
+        (rows, r_grid, s_eval), found = _examine(disc, a, b, points, dense, dense_u)
+        worst_grid, name, s_w = _worst(r_grid, rows.names, s_eval)
+        worst_dense = None
+        if found is not None:
+            k, u, s, rows_d, a_d, b_d, n_coarse = found
+            worst_dense, name_d, s_d = _worst(rows_d.ratios(a_d, b_d), rows_d.names, s)
+    n_points = 0
+    if worst_dense is not None:
         n_points = len(dense_u) + (N_DENSE * n_coarse) / max(disc.n_intervals, 1)
         if worst_dense > worst_grid:
             name, s_w = name_d, s_d

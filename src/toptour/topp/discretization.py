@@ -43,6 +43,7 @@ import numpy as np
 from .._validate import as_choice
 from ..constraints.base import FIRST_ORDER, PathData, RowSet
 from ..errors import ProblemError
+from . import _hull
 from .grid import Grid
 from .scaling import typical_a
 
@@ -51,6 +52,9 @@ SCHEMES = ("hull", "endpoints", "interpolation", "collocation", "midpoint")
 DENSE_SCHEMES = ("hull",)
 #: stands for "no first-order limit here" in a merged bound row (keeps the sparsity fixed)
 NO_BOUND = 1e30
+#: where the certificate checks a ``"hull"`` profile between grid points: the extrema of the
+#: hull's cubic remainder ``u (u - 1/2) (u - 1)`` (:mod:`toptour.topp.certify`)
+DENSE_U = (0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,6 +98,10 @@ class Discretization:
     scheme_rows : RowSet or None
         The physical rows at the scheme's evaluation points (for ``"hull"`` the ends, then the
         midpoints), as the certificate reads them; None where not kept.
+    dense_rows : RowSet or None
+        For the schemes the certificate checks between grid points, the physical rows at
+        :data:`DENSE_U` of every interval (:func:`interval_points`), evaluated with the scheme's
+        rows in one pass over the path data; None where not kept.
     """
 
     timing: object
@@ -117,6 +125,7 @@ class Discretization:
     scale: float = 1.0
     extra_rows: int = 0
     scheme_rows: RowSet | None = field(default=None, repr=False)
+    dense_rows: RowSet | None = field(default=None, repr=False)
 
     @property
     def n_intervals(self) -> int:
@@ -147,13 +156,25 @@ class Discretization:
                        extra_rows=self.extra_rows + int(np.asarray(interval).size))
 
 
-def layout(grid: Grid, scheme: str):
-    """Evaluation points of a point scheme: (interval, alpha, s_eval, segment_eval).
+def _frozen(*arrays):
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
 
-    For ``"hull"`` these are the ends (as ``"endpoints"``); the midpoints are added in
-    :func:`discretize_on`.
+
+@lru_cache(maxsize=64)
+def layout(grid: Grid, scheme: str):
+    """Evaluation points of a point scheme: (interval, alpha, s_eval, segment_eval), read-only
+    and cached per grid (grids are cached).
+
+    For ``"hull"`` these are the ends (as ``"endpoints"``); the midpoints are added by
+    :func:`scheme_points`.
     """
     as_choice("scheme", scheme, SCHEMES)
+    return _frozen(*_layout(grid, scheme))
+
+
+def _layout(grid: Grid, scheme: str):
     N = grid.n_intervals
     k = np.arange(N)
     s, seg = grid.s, grid.segment
@@ -310,19 +331,47 @@ def scheme_arrays(rows: RowSet, grid: Grid, scheme: str, interval, alpha) -> Sch
                         bound_P=bP, bound_Q=bQ, bound_hi=bhi, scale=scale, rows=rows)
 
 
+def _hull_arrays(rows: RowSet, grid: Grid) -> SchemeArrays:
+    """:func:`scheme_arrays` for ``"hull"``, one program, compiled (:mod:`toptour.topp._hull`,
+    the same arithmetic; held equal to this module's numpy form by the tests)."""
+    first = rows.orders == FIRST_ORDER
+    c = np.ascontiguousarray
+    out = _hull.hull_arrays(c(rows.A), c(rows.B), c(rows.lo), c(rows.hi), c(rows.offset), first,
+                            grid.ds)
+    interval, P, Q, lo, hi, bi, bP, bQ, bhi, scale = out
+    second = rows if not first.any() else rows.columns(~first)
+    return SchemeArrays(interval=interval, P=P, Q=Q, lo=lo, hi=hi, bound_interval=bi,
+                        bound_P=bP, bound_Q=bQ, bound_hi=bhi, scale=np.float64(scale),
+                        rows=second)
+
+
+@lru_cache(maxsize=64)
 def scheme_points(grid: Grid, scheme: str):
     """Where the scheme evaluates the path data: :func:`layout`'s points and, for ``"hull"``,
     the N interval midpoints after them (alpha 1/2): (interval, alpha, s, segment), each
-    (E,) or (E + N,). The scheme's rows (:func:`scheme_arrays`) take :func:`layout`'s
-    interval and alpha; the certificate checks all of these points."""
+    (E,) or (E + N,), read-only and cached per grid. The scheme's rows
+    (:func:`scheme_arrays`) take :func:`layout`'s interval and alpha; the certificate checks
+    all of these points."""
     interval, alpha, s_eval, seg_eval = layout(grid, scheme)
-    if scheme == "hull":  # one evaluation of the path data at the ends and the midpoints
-        N = grid.n_intervals
-        interval = np.concatenate([interval, np.arange(N)])
-        alpha = np.concatenate([alpha, np.full(N, 0.5)])
-        s_eval = np.concatenate([s_eval, 0.5 * (grid.s[:-1] + grid.s[1:])])
-        seg_eval = np.concatenate([seg_eval, grid.segment])
-    return interval, alpha, s_eval, seg_eval
+    if scheme != "hull":
+        return interval, alpha, s_eval, seg_eval
+    # one evaluation of the path data at the ends and the midpoints
+    N = grid.n_intervals
+    return _frozen(np.concatenate([interval, np.arange(N)]),
+                   np.concatenate([alpha, np.full(N, 0.5)]),
+                   np.concatenate([s_eval, 0.5 * (grid.s[:-1] + grid.s[1:])]),
+                   np.concatenate([seg_eval, grid.segment]))
+
+
+@lru_cache(maxsize=64)
+def interval_points(grid: Grid, u: tuple):
+    """The fractions ``u`` of every interval: (interval k, u, s, segment), each (N * len(u),),
+    in order of interval, read-only and cached per grid."""
+    N = grid.n_intervals
+    u = np.asarray(u, dtype=float)
+    k = np.repeat(np.arange(N), u.size)
+    s = (grid.s[:-1, None] + grid.ds[:, None] * u[None, :]).ravel()
+    return _frozen(k, np.tile(u, N), np.minimum(s, grid.s[k + 1]), grid.segment[k].copy())
 
 
 @lru_cache(maxsize=64)
@@ -334,10 +383,7 @@ def distinct_points(grid: Grid, scheme: str):
     points at N = 200 over 10 segments for ``"hull"``). Cached per grid (grids are cached)."""
     _, _, s_eval, seg_eval = scheme_points(grid, scheme)
     u, index = np.unique(s_eval + 1j * seg_eval, return_inverse=True)
-    out = (u.real.copy(), u.imag.astype(int), index.ravel())
-    for a in out:
-        a.flags.writeable = False
-    return out
+    return _frozen(u.real.copy(), u.imag.astype(int), index.ravel())
 
 
 def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
@@ -347,8 +393,17 @@ def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
     infeasible = timing.limits.path_violation(timing.path)
     interval, alpha, _, _ = layout(grid, scheme)
     s_u, seg_u, index = distinct_points(grid, scheme)
-    rows = timing.limits.rows(PathData(timing.path, timing.robot, s_u, seg_u)).take(index)
-    sa = scheme_arrays(rows, grid, scheme, interval, alpha)
+    dense = None
+    if scheme in DENSE_SCHEMES:  # the certificate's points, in the same pass
+        _, _, s_d, seg_d = interval_points(grid, DENSE_U)
+        both = timing.limits.rows(PathData(timing.path, timing.robot,
+                                           np.concatenate([s_u, s_d]),
+                                           np.concatenate([seg_u, seg_d])))
+        rows, dense = both.take(index), both.take(slice(s_u.size, None))
+    else:
+        rows = timing.limits.rows(PathData(timing.path, timing.robot, s_u, seg_u)).take(index)
+    sa = (_hull_arrays(rows, grid) if scheme == "hull" and _hull.HAVE_NUMBA else
+          scheme_arrays(rows, grid, scheme, interval, alpha))
     fidx, fval, problem, fnames = timing.fixed_speeds(grid)
     if infeasible is None:
         infeasible = problem
@@ -357,7 +412,7 @@ def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
         lo=sa.lo, hi=sa.hi, names=sa.rows.names, families=sa.rows.families,
         fixed_index=fidx, fixed_value=fval, fixed_names=fnames, infeasible=infeasible,
         bound_interval=sa.bound_interval, bound_P=sa.bound_P, bound_Q=sa.bound_Q,
-        bound_hi=sa.bound_hi, scale=float(sa.scale), scheme_rows=rows)
+        bound_hi=sa.bound_hi, scale=float(sa.scale), scheme_rows=rows, dense_rows=dense)
 
 
 def bare_discretization(timing, grid: Grid, scheme: str) -> Discretization:
@@ -372,6 +427,6 @@ def bare_discretization(timing, grid: Grid, scheme: str) -> Discretization:
         infeasible=timing.limits.path_violation(timing.path) or problem)
 
 
-__all__ = ["DENSE_SCHEMES", "Discretization", "NO_BOUND", "SCHEMES", "SchemeArrays",
+__all__ = ["DENSE_SCHEMES", "DENSE_U", "Discretization", "NO_BOUND", "SCHEMES", "SchemeArrays",
            "bare_discretization", "bernstein_middle", "discretize_on",
-           "layout", "pairs", "scheme_arrays", "scheme_points", "speed_bounds"]
+           "interval_points", "layout", "pairs", "scheme_arrays", "scheme_points", "speed_bounds"]

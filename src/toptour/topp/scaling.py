@@ -18,6 +18,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _hull
+
+
+def median(x) -> float:
+    """``np.median`` of a 1-D array (the same value, bit for bit), by ``np.partition``: a
+    fifth of its per-call cost on the few hundred values of one program."""
+    n = x.size
+    h = n // 2
+    if n % 2:
+        return float(np.partition(x, h)[h])
+    part = np.partition(x, (h - 1, h))
+    return 0.5 * (float(part[h - 1]) + float(part[h]))
+
 
 def typical_a(rows):
     """A typical sdot^2 (1/s^2) the rows allow: see the module docstring.
@@ -44,7 +57,7 @@ def typical_a(rows):
         per_point = per_point[np.isfinite(per_point) & (per_point > 0)]
         if per_point.size == 0:
             return 1.0
-        sigma = float(np.median(per_point))
+        sigma = median(per_point)
         return sigma if np.isfinite(sigma) and sigma > 0 else 1.0
     per_point = np.where(np.isfinite(per_point) & (per_point > 0), per_point, np.nan)
     with np.errstate(invalid="ignore"), warnings.catch_warnings():
@@ -95,6 +108,11 @@ def row_weight(P, Q, bound):
 def scaled_rows(disc, sigma: float | None = None) -> ScaledRows:
     """The rows with finite bounds, scaled by sigma and normalized, as ``... <= rhs``."""
     sigma = disc.scale if sigma is None else float(sigma)
+    if _hull.HAVE_NUMBA:  # the same arithmetic, compiled (one program: no batch axes)
+        k, p, q, rhs, w, src = _hull.scaled_rows(
+            disc.interval, disc.P, disc.Q, disc.lo, disc.hi, disc.bound_interval,
+            disc.bound_P, disc.bound_Q, disc.bound_hi, float(sigma))
+        return ScaledRows(k=k, p=p, q=q, rhs=rhs, sigma=float(sigma), weight=w, source=src)
     return scaled_arrays(disc.interval, disc.P, disc.Q, disc.lo, disc.hi, disc.bound_interval,
                          disc.bound_P, disc.bound_Q, disc.bound_hi, sigma)
 

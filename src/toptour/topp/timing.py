@@ -109,9 +109,11 @@ class TimingProblem:
         """Grid indices with prescribed ``a``, its values (1/s^2), a reason if impossible, and
         the name of each prescribed point."""
         index, speeds, names = self.prescribed_speeds(grid)
-        factor = self.tool_speed_factor(grid.s[index])
         value = np.zeros_like(speeds)
         moving = speeds > 0
+        if not moving.any():  # at rest everywhere prescribed: a = 0, whatever the path
+            return index, value, None, tuple(names)
+        factor = self.tool_speed_factor(grid.s[index])
         problem = None
         stuck = moving & (factor < _TINY_TOOL_FACTOR)
         if stuck.any():

@@ -711,6 +711,30 @@ CORE_EMPTY = 3      # a controllable set is empty (info: the interval)
 
 
 @njit(cache=True)
+def input_error(ds, k, p, q, r, fixed_value):
+    """What is wrong with :func:`prepare`'s inputs (shapes checked by the caller): 0 nothing,
+    1 an interval ``ds <= 0`` (or NaN), 2 a row interval outside 0..N-1, 3 a prescribed value
+    below 0 (or NaN), 4 a non-finite ``p``, ``q``, ``r`` or prescribed value."""
+    N = ds.size
+    for i in range(N):
+        if not ds[i] > 0.0:
+            return 1
+    for e in range(k.size):
+        if k[e] < 0 or k[e] >= N:
+            return 2
+    for j in range(fixed_value.size):
+        if fixed_value[j] < 0.0:
+            return 3
+    for e in range(p.size):
+        if not (np.isfinite(p[e]) and np.isfinite(q[e]) and np.isfinite(r[e])):
+            return 4
+    for j in range(fixed_value.size):
+        if not np.isfinite(fixed_value[j]):
+            return 4
+    return 0
+
+
+@njit(cache=True)
 def prepare(ds, k, p, q, r, fixed_index, fixed_value, margin):
     """Substitute the prescribed values and sort the remaining rows by interval.
 

@@ -44,6 +44,7 @@ import numpy as np
 
 from ..._validate import as_int, as_optional_limit
 from ...errors import ProblemError
+from .. import _hull
 from ..diagnose import explain_fixed, explain_static
 from ..discretization import SCHEMES
 from ..registry import InnerSolver, alias, get, register
@@ -227,18 +228,17 @@ def solve_ipm(ds, k, p, q, r, fixed_index, fixed_value, *, tol: float = 1e-9,
     L = k.size
     fixed_index = _c_array(fixed_index, np.int64)
     fixed_value = _c_array(fixed_value, float)
-    if N < 1 or np.any(ds <= 0):
-        raise ValueError(f"ds: need N >= 1 positive intervals, got {ds}")
     if not (p.shape == q.shape == r.shape == (L,)):
         raise ValueError(f"k, p, q, r: shapes differ ({k.shape}, {p.shape}, {q.shape}, "
                          f"{r.shape})")
-    if L and (k.min() < 0 or k.max() >= N):
-        raise ValueError(f"k: row intervals must lie in 0..{N - 1}")
-    if fixed_value.shape != fixed_index.shape or np.any(fixed_value < 0):
+    if fixed_value.shape != fixed_index.shape:
         raise ValueError("fixed_index, fixed_value: same shape and values >= 0 required")
-    if not (np.isfinite(p).all() and np.isfinite(q).all() and np.isfinite(r).all()
-            and np.isfinite(fixed_value).all()):
-        raise ValueError("p, q, r, fixed_value: must be finite")
+    bad = 1 if N < 1 else _k.input_error(ds, k, p, q, r, fixed_value)
+    if bad:
+        raise ValueError({1: f"ds: need N >= 1 positive intervals, got {ds}",
+                          2: f"k: row intervals must lie in 0..{N - 1}",
+                          3: "fixed_index, fixed_value: same shape and values >= 0 required",
+                          4: "p, q, r, fixed_value: must be finite"}[bad])
     code, info, free, af, p2, q2, r2, order, ptr, ps, qs, rs = _k.prepare(
         ds, k, p, q, r, fixed_index, fixed_value, _MARGIN)
     clo = np.empty(N + 1)
@@ -411,7 +411,7 @@ def solve_discretization(disc, options: IpmOptions = IpmOptions()):
 
 #: the kernels :func:`warm_up` compiles (their callees are compiled and cached with them;
 #: ``farkas``, for infeasible programs, is compiled where first needed)
-_ENTRY_KERNELS = ("prepare", "backward", "compact", "setup", "ipm", "finish", "kkt",
+_ENTRY_KERNELS = ("input_error", "prepare", "backward", "compact", "setup", "ipm", "finish", "kkt",
                   "solve_many")
 
 
@@ -420,8 +420,9 @@ def kernels_cached() -> bool:
     every kernel Python calls (read from numba's cache index, whose entries are dropped when
     the source changes); False whenever that cannot be told."""
     try:
-        return all(bool(getattr(_k, name)._cache._cache_file._load_index())
-                   for name in _ENTRY_KERNELS)
+        return all(bool(getattr(mod, name)._cache._cache_file._load_index())
+                   for mod, names in ((_k, _ENTRY_KERNELS), (_hull, _hull.ENTRY_KERNELS))
+                   for name in names)
     except Exception:  # noqa: BLE001 - numba internals: any doubt means "compile"
         return False
 
@@ -438,6 +439,7 @@ def warm_up() -> None:
     k, p, q, r = np.array([0, 1]), np.array([1.0, 0.0]), np.array([0.0, 1.0]), np.ones(2)
     fixed = np.array([0, 2])
     solve_ipm(ds, k, p, q, r, fixed, np.zeros(2))
+    _hull.warm_up()  # the single program's assembly, scaling and certificate
     # the batched driver (toptour.topp.batch) on the same program
     _k.solve_many(ds, k, p[None], q[None], r[None], fixed, np.zeros((1, 2)), np.ones(1, bool),
                   1e-9, 80, _MARGIN, True, np.zeros((1, 3)), np.zeros(1, bool),

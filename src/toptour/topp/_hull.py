@@ -1,0 +1,338 @@
+"""Compiled forms, for one program, of the hull scheme's assembly, the scaling and the
+certificate's check (numba, on-disk cache).
+
+A single order at N = 200 spent more time in numpy's per-call overhead (about a hundred calls on
+arrays of a few hundred entries) than in the interior-point method. These loops do the same
+arithmetic, in the same order, as their numpy references, which stay the readable definitions
+and the batched forms (:mod:`toptour.topp.batch`):
+
+- :func:`hull_arrays` is :func:`toptour.topp.discretization.scheme_arrays` for ``"hull"``;
+- :func:`scaled_rows` is :func:`toptour.topp.scaling.scaled_arrays` without batch axes;
+- :func:`hull_check` is the scheme-point and dense-point part of
+  :func:`toptour.topp.certify.check`.
+
+``tests/topp/test_hull_kernels.py`` holds each equal to its reference, bit for bit. Units and
+shapes are those of the references: rows ``lo <= A a + B b <= hi`` (N·m, rad/s^2 and (rad/s)^2
+per row family, ``a`` in 1/s^2), arrays (points, columns).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._util import HAVE_NUMBA, njit  # noqa: F401 - HAVE_NUMBA re-exported
+
+#: :data:`toptour.topp.discretization.NO_BOUND` (repeated: this module must not import it)
+NO_BOUND = 1e30
+
+
+@njit(cache=True)
+def _typical_a(A, B, lo, hi):
+    """:func:`toptour.topp.scaling.typical_a` of rows (E, R)."""
+    E, R = A.shape
+    if R == 0:
+        return 1.0
+    vals = np.empty(E)
+    n = 0
+    for e in range(E):
+        best = np.inf
+        for j in range(R):
+            margin = min(hi[e, j], -lo[e, j])
+            den = abs(A[e, j]) + abs(B[e, j])
+            est = margin / den if (margin > 0 and den > 0) else np.inf
+            if est < best:
+                best = est
+        if np.isfinite(best) and best > 0:
+            vals[n] = best
+            n += 1
+    if n == 0:
+        return 1.0
+    v = np.sort(vals[:n])
+    h = n // 2
+    sigma = v[h] if n % 2 else 0.5 * (v[h - 1] + v[h])
+    return sigma if (np.isfinite(sigma) and sigma > 0) else 1.0
+
+
+@njit(cache=True)
+def hull_arrays(A, B, lo, hi, off, first, ds):
+    """The ``"hull"`` scheme's rows of one program.
+
+    ``A, B, lo, hi, off`` (3N, R): the canonical rows at
+    :func:`~toptour.topp.discretization.scheme_points` (interval ends interleaved, left then
+    right, then the N midpoints); ``first`` (R,) marks the first-order columns; ``ds`` (N,).
+
+    Returns ``(interval, P, Q, lo, hi, bound_interval, bound_P, bound_Q, bound_hi, scale)``
+    as :class:`~toptour.topp.discretization.SchemeArrays` holds them (second-order columns in
+    their order; bounds: the N + 1 merged grid-point bounds, then one Bernstein middle row per
+    first-order column and interval).
+    """
+    N = ds.size
+    E = 2 * N
+    R = A.shape[1]
+    scale = _typical_a(A, B, lo, hi)
+    R1 = 0
+    for j in range(R):
+        if first[j]:
+            R1 += 1
+    R2 = R - R1
+    sec = np.empty(R2, np.int64)
+    fo = np.empty(R1, np.int64)
+    i1 = 0
+    i2 = 0
+    for j in range(R):
+        if first[j]:
+            fo[i1] = j
+            i1 += 1
+        else:
+            sec[i2] = j
+            i2 += 1
+    inv2ds = 0.5 / ds
+    # rows at the ends (alpha 1 at the left end, 0 at the right) and the midpoints (1/2)
+    P = np.empty((3 * N, R2))
+    Q = np.empty((3 * N, R2))
+    lo2 = np.empty((3 * N, R2))
+    hi2 = np.empty((3 * N, R2))
+    interval = np.empty(3 * N, np.int64)
+    for k in range(N):
+        inv = inv2ds[k]
+        el, er, em = 2 * k, 2 * k + 1, E + k
+        interval[el] = k
+        interval[er] = k
+        interval[2 * N + k] = k
+        for i in range(R2):
+            j = sec[i]
+            pl = 1.0 * A[el, j] - B[el, j] * inv
+            ql = (1 - 1.0) * A[el, j] + B[el, j] * inv
+            pr = 0.0 * A[er, j] - B[er, j] * inv
+            qr = (1 - 0.0) * A[er, j] + B[er, j] * inv
+            pm = 0.5 * A[em, j] - B[em, j] * inv
+            qm = (1 - 0.5) * A[em, j] + B[em, j] * inv
+            P[el, i] = pl
+            Q[el, i] = ql
+            P[er, i] = pr
+            Q[er, i] = qr
+            P[2 * N + k, i] = 2 * pm - 0.5 * (pl + pr)
+            Q[2 * N + k, i] = 2 * qm - 0.5 * (ql + qr)
+            lo2[el, i] = lo[el, j]
+            lo2[er, i] = lo[er, j]
+            hi2[el, i] = hi[el, j]
+            hi2[er, i] = hi[er, j]
+            offh = 2 * off[em, j] - 0.5 * (off[el, j] + off[er, j])
+            plo = max(max(lo[el, j] + off[el, j], lo[er, j] + off[er, j]),
+                      lo[em, j] + off[em, j])
+            phi = min(min(hi[el, j] + off[el, j], hi[er, j] + off[er, j]),
+                      hi[em, j] + off[em, j])
+            lo2[2 * N + k, i] = plo - offh
+            hi2[2 * N + k, i] = phi - offh
+    nb = (N + 1 + N * R1) if R1 else 0
+    bi = np.empty(nb, np.int64)
+    bP = np.empty(nb)
+    bQ = np.empty(nb)
+    bhi = np.empty(nb)
+    if R1:
+        # the merged bounds a_k <= MVC(s_k): the least of the speed limits at both sides
+        at_grid = np.full(N + 1, np.inf)
+        for e in range(E):
+            mvc = np.inf
+            for i in range(R1):
+                j = fo[i]
+                lim = hi[e, j] / A[e, j] if A[e, j] > 0 else np.inf
+                if lim < mvc:
+                    mvc = lim
+            g = e // 2 + (e % 2)
+            if mvc < at_grid[g]:
+                at_grid[g] = mvc
+        for g in range(N + 1):
+            bi[g] = min(g, N - 1)
+            bP[g] = 0.0 if g == N else 1.0
+            bQ[g] = 1.0 if g == N else 0.0
+            bhi[g] = min(at_grid[g], NO_BOUND)
+        # one Bernstein middle row per speed limit and interval
+        for i in range(R1):
+            j = fo[i]
+            for k in range(N):
+                inv = inv2ds[k]
+                el, er, em = 2 * k, 2 * k + 1, E + k
+                pl = 1.0 * A[el, j] - B[el, j] * inv
+                ql = (1 - 1.0) * A[el, j] + B[el, j] * inv
+                pr = 0.0 * A[er, j] - B[er, j] * inv
+                qr = (1 - 0.0) * A[er, j] + B[er, j] * inv
+                pm = 0.5 * A[em, j] - B[em, j] * inv
+                qm = (1 - 0.5) * A[em, j] + B[em, j] * inv
+                r = N + 1 + i * N + k
+                bi[r] = k
+                bP[r] = 2 * pm - 0.5 * (pl + pr)
+                bQ[r] = 2 * qm - 0.5 * (ql + qr)
+                bhi[r] = min(min(min(hi[el, j], hi[er, j]), hi[em, j]), NO_BOUND)
+    return interval, P, Q, lo2, hi2, bi, bP, bQ, bhi, scale
+
+
+@njit(cache=True)
+def _weight(p, q, bound):
+    w = max(max(abs(p), abs(q)), abs(bound) if np.isfinite(bound) else 0.0)
+    return w if w > 0 else 1.0
+
+
+@njit(cache=True)
+def scaled_rows(interval, P, Q, lo, hi, bound_interval, bound_P, bound_Q, bound_hi, sigma):
+    """:func:`toptour.topp.scaling.scaled_arrays` of one program: ``(k, p, q, rhs, weight,
+    source)``, each (L,): the rows' finite upper sides, then their finite lower sides, then
+    the bounds, each point by point and column by column."""
+    E, R = P.shape
+    fin_hi = np.zeros(R, np.bool_)
+    fin_lo = np.zeros(R, np.bool_)
+    n_hi = 0
+    n_lo = 0
+    if E:
+        for j in range(R):
+            fin_hi[j] = np.isfinite(hi[0, j])
+            fin_lo[j] = np.isfinite(lo[0, j])
+            n_hi += fin_hi[j]
+            n_lo += fin_lo[j]
+    nb = bound_hi.size
+    L = E * (n_hi + n_lo) + nb
+    k = np.empty(L, np.int64)
+    p = np.empty(L)
+    q = np.empty(L)
+    r = np.empty(L)
+    w = np.empty(L)
+    src = np.empty(L, np.int64)
+    n = 0
+    for e in range(E):
+        for j in range(R):
+            if fin_hi[j]:
+                pe, qe = P[e, j] * sigma, Q[e, j] * sigma
+                we = _weight(pe, qe, hi[e, j])
+                k[n], p[n], q[n], r[n], w[n], src[n] = (interval[e], pe / we, qe / we,
+                                                        hi[e, j] / we, we, e * R + j)
+                n += 1
+    for e in range(E):
+        for j in range(R):
+            if fin_lo[j]:
+                pe, qe = P[e, j] * sigma, Q[e, j] * sigma
+                we = _weight(pe, qe, lo[e, j])
+                k[n], p[n], q[n], r[n], w[n], src[n] = (interval[e], -pe / we, -qe / we,
+                                                        -lo[e, j] / we, we, -(e * R + j) - 1)
+                n += 1
+    for i in range(nb):
+        pe, qe, he = bound_P[i] * sigma, bound_Q[i] * sigma, bound_hi[i]
+        we = _weight(pe, qe, he)
+        k[n], p[n], q[n], r[n], w[n], src[n] = (bound_interval[i], pe / we, qe / we, he / we,
+                                                we, E * R + i)
+        n += 1
+    return k, p, q, r, w, src
+
+
+@njit(cache=True)
+def _ratio(value, lo, hi, squared):
+    """:meth:`toptour.constraints.base.RowSet.ratios` of one value (``lo``, ``hi`` with the
+    offset added)."""
+    if value >= 0:
+        if hi > 0:
+            rr = value / hi
+        else:
+            rr = np.inf if value > hi else 0.0
+    else:
+        if lo < 0:
+            rr = value / lo
+        else:
+            rr = np.inf if value < lo else 0.0
+    if np.isnan(rr):
+        rr = 0.0
+    if squared:
+        return np.sqrt(max(rr, 0.0))
+    return rr
+
+
+@njit(cache=True)
+def _limit_size(lo, hi, off):
+    """The tightest finite limit size of a row (``certify._values``), inf if none."""
+    x = abs(hi + off) if np.isfinite(hi) else np.nan
+    y = abs(lo + off) if np.isfinite(lo) else np.nan
+    if np.isnan(x):
+        lim = y
+    elif np.isnan(y):
+        lim = x
+    else:
+        lim = min(x, y)
+    return lim if (np.isfinite(lim) and lim > 0) else np.inf
+
+
+@njit(cache=True)
+def hull_check(A, B, lo, hi, off, squared, interval, alpha, Ad, Bd, lod, hid, offd, kd, ud,
+               a, b, remainder_tol, headroom):
+    """The certificate's checks of a ``"hull"`` profile ``a`` (N+1,), ``b`` (N,).
+
+    Scheme-point rows ``A, ...`` (3N, R) at ``interval``, ``alpha`` (3N,)
+    (:func:`~toptour.topp.discretization.scheme_points`); dense rows ``Ad, ...`` (D, R) at
+    intervals ``kd`` and fractions ``ud`` (D,), ``D / N`` points per interval in order.
+
+    Returns ``(worst_grid, e_grid, j_grid, worst_dense, e_dense, j_dense, coarse)``: the
+    largest limit use and where (first in point-then-column order), at the scheme's points
+    and at the dense ones, and the intervals to resample (``certify.coarse_intervals``).
+    """
+    E, R = A.shape
+    N = b.size
+    wg, eg, jg = -np.inf, 0, 0
+    v_s = np.empty((E, R))
+    for e in range(E):
+        i = interval[e]
+        al = alpha[e]
+        ae = al * a[i] + (1 - al) * a[i + 1]
+        be = b[i]
+        for j in range(R):
+            v = A[e, j] * ae + B[e, j] * be + off[e, j]
+            v_s[e, j] = v
+            rr = _ratio(v, lo[e, j] + off[e, j], hi[e, j] + off[e, j], squared[j])
+            if rr > wg:
+                wg, eg, jg = rr, e, j
+    if E * R == 0:
+        wg = 0.0
+    D = kd.size
+    wd, ed, jd = -np.inf, 0, 0
+    coarse = np.zeros(N, np.bool_)
+    for d in range(D):
+        k = kd[d]
+        u = ud[d]
+        ad = max(a[k] + (a[k + 1] - a[k]) * u, 0.0)
+        bd = b[k]
+        flag = False
+        for j in range(R):
+            v = Ad[d, j] * ad + Bd[d, j] * bd + offd[d, j]
+            rr = _ratio(v, lod[d, j] + offd[d, j], hid[d, j] + offd[d, j], squared[j])
+            if rr > wd:
+                wd, ed, jd = rr, d, j
+            lim = _limit_size(lod[d, j], hid[d, j], offd[d, j])
+            v0 = v_s[2 * k, j]
+            v1 = v_s[2 * k + 1, j]
+            vm = v_s[2 * N + k, j]
+            quad = v0 * (1 - u) * (1 - 2 * u) + vm * 4 * u * (1 - u) + v1 * u * (2 * u - 1)
+            rem = abs(v - quad) / lim
+            near = abs(v) / lim + headroom * rem >= 1 - 1e-2
+            if rem > remainder_tol and near:
+                flag = True
+        if flag:
+            coarse[k] = True
+    if D * R == 0:
+        wd = 0.0
+    return wg, eg, jg, wd, ed, jd, coarse
+
+
+#: the kernels :func:`warm_up` compiles
+ENTRY_KERNELS = ("hull_arrays", "scaled_rows", "hull_check")
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels on a one-interval program."""
+    A = np.ones((3, 1))
+    z = np.zeros((3, 1))
+    first = np.zeros(1, np.bool_)
+    ds = np.ones(1)
+    out = hull_arrays(A, z, -A, A, z, first, ds)
+    scaled_rows(out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], 1.0)
+    interval = np.zeros(3, np.int64)
+    alpha = np.array([1.0, 0.0, 0.5])
+    kd = np.zeros(2, np.int64)
+    ud = np.array([0.25, 0.75])
+    hull_check(A, z, -A, A, z, first, interval, alpha, A[:2], z[:2], -A[:2], A[:2], z[:2], kd,
+               ud, np.ones(2), np.zeros(1), 1e-3, 10.0)
