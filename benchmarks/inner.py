@@ -137,7 +137,7 @@ class DynamicsTimer:
 
 
 def dynamics_variants(prob, order, N, reps=5):
-    """Median time (ms) of three ways to get m, c, g at the hull scheme's 3N points."""
+    """Median time (ms) of four ways to get m, c, g at the hull scheme's 3N points."""
     import pinocchio as pin
 
     timing = prob.timing(order)
@@ -150,8 +150,15 @@ def dynamics_variants(prob, order, N, reps=5):
     zero = np.zeros(robot.n_dof)
     K = q.shape[0]
 
-    def batched():
+    def used():
         return robot.path_dynamics(q, dq, ddq)
+
+    def batched():
+        bodies, robot._bodies = robot._bodies, None  # pinocchio's batched RNEA
+        try:
+            return robot.path_dynamics(q, dq, ddq)
+        finally:
+            robot._bodies = bodies
 
     def loop_rnea():
         g = np.array([pin.rnea(model, data, q[k], zero, zero) for k in range(K)])
@@ -169,7 +176,11 @@ def dynamics_variants(prob, order, N, reps=5):
 
     ref = batched()
     out = {}
-    for name, fn in (("3 batched RNEA passes (rneaInParallel, 1 thread) [used]", batched),
+    compiled = getattr(robot, "_bodies", None) is not None
+    for name, fn in (("compiled serial-chain RNEA, 3 passes in one loop"
+                      + (" [used]" if compiled else " (not available)"), used),
+                     ("3 batched RNEA passes (rneaInParallel, 1 thread)"
+                      + ("" if compiled else " [used]"), batched),
                      ("Python loop: 3 x pinocchio.rnea per point", loop_rnea),
                      ("Python loop: gravity + crba (m = M q') + rnea", loop_crba)):
         res = fn()

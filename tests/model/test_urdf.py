@@ -139,6 +139,9 @@ def test_compiled_jacobian_equals_the_numpy_chain(arm, monkeypatch):
         monkeypatch.setattr(robot, "_serial", True)
         np.testing.assert_allclose(J, ref, rtol=0, atol=1e-13)
         assert np.abs(ref).max() > 0.1
+        qd = np.random.default_rng(9).normal(size=qq.shape)
+        np.testing.assert_allclose(robot.tool_velocity(qq, qd),
+                                   np.einsum("kdn,kn->kd", ref[:, :3], qd), rtol=0, atol=1e-13)
 
 
 def test_path_dynamics_identity(arm):

@@ -54,6 +54,7 @@ def assert_same_arrays(got, ref):
     for f in ("interval", "P", "Q", "lo", "hi", "bound_interval", "bound_P", "bound_Q",
               "bound_hi", "scale"):
         assert _equal(getattr(got, f), getattr(ref, f)), f
+    assert (got.names, got.families) == (ref.names, ref.families)
 
 
 @pytest.mark.parametrize("name", sorted(PROBLEMS))
@@ -64,7 +65,7 @@ def test_hull_arrays_equal_scheme_arrays(name):
         ref = D.scheme_arrays(disc.scheme_rows, grid, "hull", interval, alpha)
         got = D._hull_arrays(disc.scheme_rows, grid)
         assert_same_arrays(got, ref)
-        assert got.rows.names == ref.rows.names
+        assert (got.names, got.families) == (ref.names, ref.families)
         assert _equal(disc.P, ref.P) and disc.scale == float(ref.scale)
         if "speeds" in name:
             assert ref.bound_hi.size and np.isinf(ref.lo).any(), "the case must cover them"

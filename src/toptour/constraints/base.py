@@ -80,7 +80,7 @@ class PathData:
     @cached_property
     def tool_dq(self) -> np.ndarray:
         """``J(q) q'`` (m per unit s), shape (E, d): tool velocity = ``tool_dq * sdot``."""
-        return np.einsum("kdn,kn->kd", self.robot.jacobian(self.q), self.dq)
+        return self.robot.tool_velocity(self.q, self.dq)
 
     @property
     def n_points(self) -> int:

@@ -211,7 +211,7 @@ class ToolSpeedLimit(Constraint):
             def compute_constraint_params(self, path, gridpoints):
                 q = path(gridpoints, 0)
                 dq = path(gridpoints, 1)
-                f2 = np.sum(np.einsum("kdn,kn->kd", robot.jacobian(q), dq) ** 2, axis=1)
+                f2 = np.sum(robot.tool_velocity(q, dq) ** 2, axis=1)
                 with np.errstate(divide="ignore"):
                     xmax = np.where(f2 > 0, vmax**2 / np.where(f2 > 0, f2, 1.0), _BIG)
                 xbound = np.column_stack([np.zeros_like(xmax), np.minimum(xmax, _BIG)])

@@ -16,6 +16,56 @@ import numpy as np
 from .._util import HAVE_NUMBA, njit  # noqa: F401 - HAVE_NUMBA re-exported
 
 
+@njit(cache=True, inline="always")
+def _chain_frames(q, k, idx_v, revolute, axis, place_R, place_p, tool_p, R, Rn, G, p, w, pj):
+    """Forward kinematics of configuration ``q[k]``: each chain joint's axis ``w[i]`` and
+    origin ``pj[i]`` in the base frame (after its own motion), and the tool point (returned)."""
+    m = idx_v.size
+    for a in range(3):
+        p[a] = 0.0
+        for b in range(3):
+            R[a, b] = 1.0 if a == b else 0.0
+    for i in range(m):
+        # placement: p += R place_p, R = R place_R
+        for a in range(3):
+            p[a] += R[a, 0] * place_p[i, 0] + R[a, 1] * place_p[i, 1] + R[a, 2] * place_p[i, 2]
+        for a in range(3):
+            for b in range(3):
+                Rn[a, b] = (R[a, 0] * place_R[i, 0, b] + R[a, 1] * place_R[i, 1, b]
+                            + R[a, 2] * place_R[i, 2, b])
+        x = q[k, idx_v[i]]
+        ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
+        if revolute[i]:
+            s, c = math.sin(x), math.cos(x)
+            t = 1.0 - c
+            # Rodrigues: I + s [u]x + (1 - c) [u]x^2
+            G[0, 0] = 1.0 + t * (-(uy * uy) - uz * uz)
+            G[0, 1] = -s * uz + t * (ux * uy)
+            G[0, 2] = s * uy + t * (ux * uz)
+            G[1, 0] = s * uz + t * (ux * uy)
+            G[1, 1] = 1.0 + t * (-(ux * ux) - uz * uz)
+            G[1, 2] = -s * ux + t * (uy * uz)
+            G[2, 0] = -s * uy + t * (ux * uz)
+            G[2, 1] = s * ux + t * (uy * uz)
+            G[2, 2] = 1.0 + t * (-(ux * ux) - uy * uy)
+            for a in range(3):
+                for b in range(3):
+                    R[a, b] = Rn[a, 0] * G[0, b] + Rn[a, 1] * G[1, b] + Rn[a, 2] * G[2, b]
+        else:
+            for a in range(3):
+                for b in range(3):
+                    R[a, b] = Rn[a, b]
+            for a in range(3):
+                p[a] += (R[a, 0] * ux + R[a, 1] * uy + R[a, 2] * uz) * x
+        for a in range(3):
+            w[i, a] = R[a, 0] * ux + R[a, 1] * uy + R[a, 2] * uz
+            pj[i, a] = p[a]
+    t0 = p[0] + R[0, 0] * tool_p[0] + R[0, 1] * tool_p[1] + R[0, 2] * tool_p[2]
+    t1 = p[1] + R[1, 0] * tool_p[0] + R[1, 1] * tool_p[1] + R[1, 2] * tool_p[2]
+    t2 = p[2] + R[2, 0] * tool_p[0] + R[2, 1] * tool_p[1] + R[2, 2] * tool_p[2]
+    return t0, t1, t2
+
+
 @njit(cache=True)
 def chain_jacobian(q, idx_v, revolute, axis, place_R, place_p, tool_p, n, J):
     """Fill ``J`` (K, 6, n) with the tool Jacobian of a serial chain at configurations ``q``.
@@ -29,55 +79,12 @@ def chain_jacobian(q, idx_v, revolute, axis, place_R, place_p, tool_p, n, J):
     """
     K = q.shape[0]
     m = idx_v.size
-    R = np.empty((3, 3))
-    Rn = np.empty((3, 3))
-    G = np.empty((3, 3))
-    p = np.empty(3)
+    R, Rn, G, p = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
     w = np.empty((m, 3))
     pj = np.empty((m, 3))
     for k in range(K):
-        for a in range(3):
-            p[a] = 0.0
-            for b in range(3):
-                R[a, b] = 1.0 if a == b else 0.0
-        for i in range(m):
-            # placement: p += R place_p, R = R place_R
-            for a in range(3):
-                p[a] += R[a, 0] * place_p[i, 0] + R[a, 1] * place_p[i, 1] + R[a, 2] * place_p[i, 2]
-            for a in range(3):
-                for b in range(3):
-                    Rn[a, b] = (R[a, 0] * place_R[i, 0, b] + R[a, 1] * place_R[i, 1, b]
-                                + R[a, 2] * place_R[i, 2, b])
-            x = q[k, idx_v[i]]
-            ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
-            if revolute[i]:
-                s, c = math.sin(x), math.cos(x)
-                t = 1.0 - c
-                # Rodrigues: I + s [u]x + (1 - c) [u]x^2
-                G[0, 0] = 1.0 + t * (-(uy * uy) - uz * uz)
-                G[0, 1] = -s * uz + t * (ux * uy)
-                G[0, 2] = s * uy + t * (ux * uz)
-                G[1, 0] = s * uz + t * (ux * uy)
-                G[1, 1] = 1.0 + t * (-(ux * ux) - uz * uz)
-                G[1, 2] = -s * ux + t * (uy * uz)
-                G[2, 0] = -s * uy + t * (ux * uz)
-                G[2, 1] = s * ux + t * (uy * uz)
-                G[2, 2] = 1.0 + t * (-(ux * ux) - uy * uy)
-                for a in range(3):
-                    for b in range(3):
-                        R[a, b] = Rn[a, 0] * G[0, b] + Rn[a, 1] * G[1, b] + Rn[a, 2] * G[2, b]
-            else:
-                for a in range(3):
-                    for b in range(3):
-                        R[a, b] = Rn[a, b]
-                for a in range(3):
-                    p[a] += (R[a, 0] * ux + R[a, 1] * uy + R[a, 2] * uz) * x
-            for a in range(3):
-                w[i, a] = R[a, 0] * ux + R[a, 1] * uy + R[a, 2] * uz
-                pj[i, a] = p[a]
-        t0 = p[0] + R[0, 0] * tool_p[0] + R[0, 1] * tool_p[1] + R[0, 2] * tool_p[2]
-        t1 = p[1] + R[1, 0] * tool_p[0] + R[1, 1] * tool_p[1] + R[1, 2] * tool_p[2]
-        t2 = p[2] + R[2, 0] * tool_p[0] + R[2, 1] * tool_p[1] + R[2, 2] * tool_p[2]
+        t0, t1, t2 = _chain_frames(q, k, idx_v, revolute, axis, place_R, place_p, tool_p, R,
+                                   Rn, G, p, w, pj)
         for i in range(m):
             col = idx_v[i]
             if revolute[i]:
@@ -95,29 +102,84 @@ def chain_jacobian(q, idx_v, revolute, axis, place_R, place_p, tool_p, n, J):
 
 
 @njit(cache=True)
-def _to_child(R, p, lin, ang, out_lin, out_ang):
-    """A motion (lin, ang) at the parent's origin, as seen at the child's (R, p: the child's
+def chain_tool_velocity(q, qd, idx_v, revolute, axis, place_R, place_p, tool_p, v):
+    """Fill ``v`` (K, 3) with the tool point's linear velocity ``J(q) qd`` (m/s, base frame)
+    at configurations ``q`` and joint speeds ``qd`` (K, n): :func:`chain_jacobian`'s first
+    three rows times ``qd``, without forming J."""
+    K = q.shape[0]
+    m = idx_v.size
+    R, Rn, G, p = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    w = np.empty((m, 3))
+    pj = np.empty((m, 3))
+    for k in range(K):
+        t0, t1, t2 = _chain_frames(q, k, idx_v, revolute, axis, place_R, place_p, tool_p, R,
+                                   Rn, G, p, w, pj)
+        v0 = v1 = v2 = 0.0
+        for i in range(m):
+            x = qd[k, idx_v[i]]
+            if revolute[i]:
+                d0, d1, d2 = t0 - pj[i, 0], t1 - pj[i, 1], t2 - pj[i, 2]
+                v0 += (w[i, 1] * d2 - w[i, 2] * d1) * x
+                v1 += (w[i, 2] * d0 - w[i, 0] * d2) * x
+                v2 += (w[i, 0] * d1 - w[i, 1] * d0) * x
+            else:
+                v0 += w[i, 0] * x
+                v1 += w[i, 1] * x
+                v2 += w[i, 2] * x
+        v[k, 0] = v0
+        v[k, 1] = v1
+        v[k, 2] = v2
+
+
+@njit(cache=True, inline="always")
+def _to_child(R, p, i, ml, ma):
+    """Row ``i + 1`` of a motion (``ml`` linear, ``ma`` angular, (n + 1, 3), row 0 the base)
+    from row ``i``: the parent's motion seen at joint ``i``'s origin (``R[i]``, ``p[i]``: its
     frame in the parent's): ``ang' = R^T ang``, ``lin' = R^T (lin + ang x p)``."""
-    x0 = lin[0] + ang[1] * p[2] - ang[2] * p[1]
-    x1 = lin[1] + ang[2] * p[0] - ang[0] * p[2]
-    x2 = lin[2] + ang[0] * p[1] - ang[1] * p[0]
+    a0, a1, a2 = ma[i, 0], ma[i, 1], ma[i, 2]
+    x0 = ml[i, 0] + a1 * p[i, 2] - a2 * p[i, 1]
+    x1 = ml[i, 1] + a2 * p[i, 0] - a0 * p[i, 2]
+    x2 = ml[i, 2] + a0 * p[i, 1] - a1 * p[i, 0]
     for a in range(3):
-        out_lin[a] = R[0, a] * x0 + R[1, a] * x1 + R[2, a] * x2
-        out_ang[a] = R[0, a] * ang[0] + R[1, a] * ang[1] + R[2, a] * ang[2]
+        ml[i + 1, a] = R[i, 0, a] * x0 + R[i, 1, a] * x1 + R[i, 2, a] * x2
+        ma[i + 1, a] = R[i, 0, a] * a0 + R[i, 1, a] * a1 + R[i, 2, a] * a2
 
 
-@njit(cache=True)
-def _inertia_times(mass, com, Ic, lin, ang, f_lin, f_ang):
-    """The spatial inertia (mass, centre of mass ``com``, rotational inertia ``Ic`` about it)
-    times a motion: ``f_lin = m (lin - com x ang)``, ``f_ang = Ic ang + com x f_lin``."""
-    f_lin[0] = mass * (lin[0] - (com[1] * ang[2] - com[2] * ang[1]))
-    f_lin[1] = mass * (lin[1] - (com[2] * ang[0] - com[0] * ang[2]))
-    f_lin[2] = mass * (lin[2] - (com[0] * ang[1] - com[1] * ang[0]))
-    for a in range(3):
-        f_ang[a] = Ic[a, 0] * ang[0] + Ic[a, 1] * ang[1] + Ic[a, 2] * ang[2]
-    f_ang[0] += com[1] * f_lin[2] - com[2] * f_lin[1]
-    f_ang[1] += com[2] * f_lin[0] - com[0] * f_lin[2]
-    f_ang[2] += com[0] * f_lin[1] - com[1] * f_lin[0]
+@njit(cache=True, inline="always")
+def _to_parent(R, p, i, fl, fa):
+    """Add body ``i``'s force (row ``i + 1`` of ``fl``, ``fa`` (n + 1, 3)) to its parent's
+    (row ``i``): ``fl += R fl_i``, ``fa += R fa_i + p x (R fl_i)``."""
+    j = i + 1
+    t0 = R[i, 0, 0] * fl[j, 0] + R[i, 0, 1] * fl[j, 1] + R[i, 0, 2] * fl[j, 2]
+    t1 = R[i, 1, 0] * fl[j, 0] + R[i, 1, 1] * fl[j, 1] + R[i, 1, 2] * fl[j, 2]
+    t2 = R[i, 2, 0] * fl[j, 0] + R[i, 2, 1] * fl[j, 1] + R[i, 2, 2] * fl[j, 2]
+    n0 = R[i, 0, 0] * fa[j, 0] + R[i, 0, 1] * fa[j, 1] + R[i, 0, 2] * fa[j, 2]
+    n1 = R[i, 1, 0] * fa[j, 0] + R[i, 1, 1] * fa[j, 1] + R[i, 1, 2] * fa[j, 2]
+    n2 = R[i, 2, 0] * fa[j, 0] + R[i, 2, 1] * fa[j, 1] + R[i, 2, 2] * fa[j, 2]
+    fl[i, 0] += t0
+    fl[i, 1] += t1
+    fl[i, 2] += t2
+    fa[i, 0] += n0 + p[i, 1] * t2 - p[i, 2] * t1
+    fa[i, 1] += n1 + p[i, 2] * t0 - p[i, 0] * t2
+    fa[i, 2] += n2 + p[i, 0] * t1 - p[i, 1] * t0
+
+
+@njit(cache=True, inline="always")
+def _inertia_times(mass, com, Ic, i, ml, ma, fl, fa):
+    """Row ``i + 1``: body ``i``'s spatial inertia (mass, centre of mass ``com[i]``,
+    rotational inertia ``Ic[i]`` about it) times the motion in row ``i + 1`` of ``ml``, ``ma``:
+    ``f_lin = m (lin - com x ang)``, ``f_ang = Ic ang + com x f_lin``."""
+    j = i + 1
+    c0, c1, c2 = com[i, 0], com[i, 1], com[i, 2]
+    a0, a1, a2 = ma[j, 0], ma[j, 1], ma[j, 2]
+    m = mass[i]
+    f0 = m * (ml[j, 0] - (c1 * a2 - c2 * a1))
+    f1 = m * (ml[j, 1] - (c2 * a0 - c0 * a2))
+    f2 = m * (ml[j, 2] - (c0 * a1 - c1 * a0))
+    fl[j, 0], fl[j, 1], fl[j, 2] = f0, f1, f2
+    fa[j, 0] = Ic[i, 0, 0] * a0 + Ic[i, 0, 1] * a1 + Ic[i, 0, 2] * a2 + (c1 * f2 - c2 * f1)
+    fa[j, 1] = Ic[i, 1, 0] * a0 + Ic[i, 1, 1] * a1 + Ic[i, 1, 2] * a2 + (c2 * f0 - c0 * f2)
+    fa[j, 2] = Ic[i, 2, 0] * a0 + Ic[i, 2, 1] * a1 + Ic[i, 2, 2] * a2 + (c0 * f1 - c1 * f0)
 
 
 @njit(cache=True)
@@ -140,129 +202,114 @@ def chain_path_dynamics(q, dq, ddq, revolute, axis, place_R, place_p, mass, com,
     K, n = q.shape
     R = np.empty((n, 3, 3))
     p = np.empty((n, 3))
-    G = np.empty((3, 3))
-    ag_l = np.empty((n, 3))
-    ag_a = np.empty((n, 3))
-    am_l = np.empty((n, 3))
-    am_a = np.empty((n, 3))
-    ac_l = np.empty((n, 3))
-    ac_a = np.empty((n, 3))
-    v_l = np.empty((n, 3))
-    v_a = np.empty((n, 3))
-    fg_l = np.empty((n, 3))
-    fg_a = np.empty((n, 3))
-    fm_l = np.empty((n, 3))
-    fm_a = np.empty((n, 3))
-    fc_l = np.empty((n, 3))
-    fc_a = np.empty((n, 3))
-    zero = np.zeros(3)
-    base_g = np.empty(3)
+    # motions and forces of the three passes, row i + 1 for body i, row 0 the base
+    ag_l, ag_a = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+    am_l, am_a = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+    ac_l, ac_a = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+    v_l, v_a = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+    fg_l, fg_a = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+    fm_l, fm_a = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+    fc_l, fc_a = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+    h_l, h_a = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
     for a in range(3):
-        base_g[a] = -gravity[a]
-    h_l = np.empty(3)
-    h_a = np.empty(3)
-    t_l = np.empty(3)
-    t_a = np.empty(3)
+        ag_l[0, a] = -gravity[a]  # the base accelerates up: gravity on every body
     for k in range(K):
-        # forward: the joint transforms, then the three passes' motions and body forces
         for i in range(n):
             x = q[k, i]
             ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
             if revolute[i]:
                 s, c = math.sin(x), math.cos(x)
                 t = 1.0 - c
-                G[0, 0] = 1.0 + t * (-(uy * uy) - uz * uz)
-                G[0, 1] = -s * uz + t * (ux * uy)
-                G[0, 2] = s * uy + t * (ux * uz)
-                G[1, 0] = s * uz + t * (ux * uy)
-                G[1, 1] = 1.0 + t * (-(ux * ux) - uz * uz)
-                G[1, 2] = -s * ux + t * (uy * uz)
-                G[2, 0] = -s * uy + t * (ux * uz)
-                G[2, 1] = s * ux + t * (uy * uz)
-                G[2, 2] = 1.0 + t * (-(ux * ux) - uy * uy)
+                g00 = 1.0 + t * (-(uy * uy) - uz * uz)
+                g01 = -s * uz + t * (ux * uy)
+                g02 = s * uy + t * (ux * uz)
+                g10 = s * uz + t * (ux * uy)
+                g11 = 1.0 + t * (-(ux * ux) - uz * uz)
+                g12 = -s * ux + t * (uy * uz)
+                g20 = -s * uy + t * (ux * uz)
+                g21 = s * ux + t * (uy * uz)
+                g22 = 1.0 + t * (-(ux * ux) - uy * uy)
                 for a in range(3):
                     p[i, a] = place_p[i, a]
-                    for b in range(3):
-                        R[i, a, b] = (place_R[i, a, 0] * G[0, b] + place_R[i, a, 1] * G[1, b]
-                                      + place_R[i, a, 2] * G[2, b])
+                    r0, r1, r2 = place_R[i, a, 0], place_R[i, a, 1], place_R[i, a, 2]
+                    R[i, a, 0] = r0 * g00 + r1 * g10 + r2 * g20
+                    R[i, a, 1] = r0 * g01 + r1 * g11 + r2 * g21
+                    R[i, a, 2] = r0 * g02 + r1 * g12 + r2 * g22
             else:
                 for a in range(3):
                     p[i, a] = place_p[i, a] + (place_R[i, a, 0] * ux + place_R[i, a, 1] * uy
                                                + place_R[i, a, 2] * uz) * x
                     for b in range(3):
                         R[i, a, b] = place_R[i, a, b]
-            Ri, pi = R[i], p[i]
-            if i == 0:
-                _to_child(Ri, pi, base_g, zero, ag_l[i], ag_a[i])
-                _to_child(Ri, pi, zero, zero, am_l[i], am_a[i])
-                _to_child(Ri, pi, zero, zero, ac_l[i], ac_a[i])
-                _to_child(Ri, pi, zero, zero, v_l[i], v_a[i])
-            else:
-                _to_child(Ri, pi, ag_l[i - 1], ag_a[i - 1], ag_l[i], ag_a[i])
-                _to_child(Ri, pi, am_l[i - 1], am_a[i - 1], am_l[i], am_a[i])
-                _to_child(Ri, pi, ac_l[i - 1], ac_a[i - 1], ac_l[i], ac_a[i])
-                _to_child(Ri, pi, v_l[i - 1], v_a[i - 1], v_l[i], v_a[i])
-            qd, qdd, qdd_m = dq[k, i], ddq[k, i], dq[k, i]
+            _to_child(R, p, i, ag_l, ag_a)
+            _to_child(R, p, i, am_l, am_a)
+            _to_child(R, p, i, ac_l, ac_a)
+            _to_child(R, p, i, v_l, v_a)
+            j = i + 1
+            qd, qdd = dq[k, i], ddq[k, i]
+            w0, w1, w2 = ux * qd, uy * qd, uz * qd
             if revolute[i]:
                 # S = (0, u): v += S qd; a += S qdd + v x (S qd)
-                for a in range(3):
-                    v_a[i, a] += axis[i, a] * qd
-                    am_a[i, a] += axis[i, a] * qdd_m
-                    ac_a[i, a] += axis[i, a] * qdd
-                w0, w1, w2 = axis[i, 0] * qd, axis[i, 1] * qd, axis[i, 2] * qd
-                vl, va = v_l[i], v_a[i]
-                ac_l[i, 0] += vl[1] * w2 - vl[2] * w1
-                ac_l[i, 1] += vl[2] * w0 - vl[0] * w2
-                ac_l[i, 2] += vl[0] * w1 - vl[1] * w0
-                ac_a[i, 0] += va[1] * w2 - va[2] * w1
-                ac_a[i, 1] += va[2] * w0 - va[0] * w2
-                ac_a[i, 2] += va[0] * w1 - va[1] * w0
+                v_a[j, 0] += w0
+                v_a[j, 1] += w1
+                v_a[j, 2] += w2
+                am_a[j, 0] += ux * qd
+                am_a[j, 1] += uy * qd
+                am_a[j, 2] += uz * qd
+                ac_a[j, 0] += ux * qdd
+                ac_a[j, 1] += uy * qdd
+                ac_a[j, 2] += uz * qdd
+                ac_l[j, 0] += v_l[j, 1] * w2 - v_l[j, 2] * w1
+                ac_l[j, 1] += v_l[j, 2] * w0 - v_l[j, 0] * w2
+                ac_l[j, 2] += v_l[j, 0] * w1 - v_l[j, 1] * w0
+                ac_a[j, 0] += v_a[j, 1] * w2 - v_a[j, 2] * w1
+                ac_a[j, 1] += v_a[j, 2] * w0 - v_a[j, 0] * w2
+                ac_a[j, 2] += v_a[j, 0] * w1 - v_a[j, 1] * w0
             else:
                 # S = (u, 0)
-                for a in range(3):
-                    v_l[i, a] += axis[i, a] * qd
-                    am_l[i, a] += axis[i, a] * qdd_m
-                    ac_l[i, a] += axis[i, a] * qdd
-                w0, w1, w2 = axis[i, 0] * qd, axis[i, 1] * qd, axis[i, 2] * qd
-                va = v_a[i]
-                ac_l[i, 0] += va[1] * w2 - va[2] * w1
-                ac_l[i, 1] += va[2] * w0 - va[0] * w2
-                ac_l[i, 2] += va[0] * w1 - va[1] * w0
-            _inertia_times(mass[i], com[i], inertia[i], ag_l[i], ag_a[i], fg_l[i], fg_a[i])
-            _inertia_times(mass[i], com[i], inertia[i], am_l[i], am_a[i], fm_l[i], fm_a[i])
-            _inertia_times(mass[i], com[i], inertia[i], ac_l[i], ac_a[i], fc_l[i], fc_a[i])
+                v_l[j, 0] += w0
+                v_l[j, 1] += w1
+                v_l[j, 2] += w2
+                am_l[j, 0] += ux * qd
+                am_l[j, 1] += uy * qd
+                am_l[j, 2] += uz * qd
+                ac_l[j, 0] += ux * qdd
+                ac_l[j, 1] += uy * qdd
+                ac_l[j, 2] += uz * qdd
+                ac_l[j, 0] += v_a[j, 1] * w2 - v_a[j, 2] * w1
+                ac_l[j, 1] += v_a[j, 2] * w0 - v_a[j, 0] * w2
+                ac_l[j, 2] += v_a[j, 0] * w1 - v_a[j, 1] * w0
+            _inertia_times(mass, com, inertia, i, ag_l, ag_a, fg_l, fg_a)
+            _inertia_times(mass, com, inertia, i, am_l, am_a, fm_l, fm_a)
+            _inertia_times(mass, com, inertia, i, ac_l, ac_a, fc_l, fc_a)
             # f += v x* (I v)
-            _inertia_times(mass[i], com[i], inertia[i], v_l[i], v_a[i], h_l, h_a)
-            vl, va = v_l[i], v_a[i]
-            fc_l[i, 0] += va[1] * h_l[2] - va[2] * h_l[1]
-            fc_l[i, 1] += va[2] * h_l[0] - va[0] * h_l[2]
-            fc_l[i, 2] += va[0] * h_l[1] - va[1] * h_l[0]
-            fc_a[i, 0] += va[1] * h_a[2] - va[2] * h_a[1] + vl[1] * h_l[2] - vl[2] * h_l[1]
-            fc_a[i, 1] += va[2] * h_a[0] - va[0] * h_a[2] + vl[2] * h_l[0] - vl[0] * h_l[2]
-            fc_a[i, 2] += va[0] * h_a[1] - va[1] * h_a[0] + vl[0] * h_l[1] - vl[1] * h_l[0]
+            _inertia_times(mass, com, inertia, i, v_l, v_a, h_l, h_a)
+            vl0, vl1, vl2 = v_l[j, 0], v_l[j, 1], v_l[j, 2]
+            va0, va1, va2 = v_a[j, 0], v_a[j, 1], v_a[j, 2]
+            hl0, hl1, hl2 = h_l[j, 0], h_l[j, 1], h_l[j, 2]
+            ha0, ha1, ha2 = h_a[j, 0], h_a[j, 1], h_a[j, 2]
+            fc_l[j, 0] += va1 * hl2 - va2 * hl1
+            fc_l[j, 1] += va2 * hl0 - va0 * hl2
+            fc_l[j, 2] += va0 * hl1 - va1 * hl0
+            fc_a[j, 0] += va1 * ha2 - va2 * ha1 + vl1 * hl2 - vl2 * hl1
+            fc_a[j, 1] += va2 * ha0 - va0 * ha2 + vl2 * hl0 - vl0 * hl2
+            fc_a[j, 2] += va0 * ha1 - va1 * ha0 + vl0 * hl1 - vl1 * hl0
         # backward: joint torques, then each body's force onto its parent
         for i in range(n - 1, -1, -1):
+            j = i + 1
+            ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
             if revolute[i]:
-                gi = axis[i, 0] * fg_a[i, 0] + axis[i, 1] * fg_a[i, 1] + axis[i, 2] * fg_a[i, 2]
-                mi = axis[i, 0] * fm_a[i, 0] + axis[i, 1] * fm_a[i, 1] + axis[i, 2] * fm_a[i, 2]
-                ci = axis[i, 0] * fc_a[i, 0] + axis[i, 1] * fc_a[i, 1] + axis[i, 2] * fc_a[i, 2]
+                gi = ux * fg_a[j, 0] + uy * fg_a[j, 1] + uz * fg_a[j, 2]
+                mi = ux * fm_a[j, 0] + uy * fm_a[j, 1] + uz * fm_a[j, 2]
+                ci = ux * fc_a[j, 0] + uy * fc_a[j, 1] + uz * fc_a[j, 2]
             else:
-                gi = axis[i, 0] * fg_l[i, 0] + axis[i, 1] * fg_l[i, 1] + axis[i, 2] * fg_l[i, 2]
-                mi = axis[i, 0] * fm_l[i, 0] + axis[i, 1] * fm_l[i, 1] + axis[i, 2] * fm_l[i, 2]
-                ci = axis[i, 0] * fc_l[i, 0] + axis[i, 1] * fc_l[i, 1] + axis[i, 2] * fc_l[i, 2]
+                gi = ux * fg_l[j, 0] + uy * fg_l[j, 1] + uz * fg_l[j, 2]
+                mi = ux * fm_l[j, 0] + uy * fm_l[j, 1] + uz * fm_l[j, 2]
+                ci = ux * fc_l[j, 0] + uy * fc_l[j, 1] + uz * fc_l[j, 2]
             g_out[k, i] = gi
             m_out[k, i] = mi + armature[i] * dq[k, i]
             c_out[k, i] = ci + armature[i] * ddq[k, i]
-            if i == 0:
-                continue
-            Ri, pi = R[i], p[i]
-            for fl, fa in ((fg_l, fg_a), (fm_l, fm_a), (fc_l, fc_a)):
-                for a in range(3):
-                    t_l[a] = Ri[a, 0] * fl[i, 0] + Ri[a, 1] * fl[i, 1] + Ri[a, 2] * fl[i, 2]
-                    t_a[a] = Ri[a, 0] * fa[i, 0] + Ri[a, 1] * fa[i, 1] + Ri[a, 2] * fa[i, 2]
-                fl[i - 1, 0] += t_l[0]
-                fl[i - 1, 1] += t_l[1]
-                fl[i - 1, 2] += t_l[2]
-                fa[i - 1, 0] += t_a[0] + pi[1] * t_l[2] - pi[2] * t_l[1]
-                fa[i - 1, 1] += t_a[1] + pi[2] * t_l[0] - pi[0] * t_l[2]
-                fa[i - 1, 2] += t_a[2] + pi[0] * t_l[1] - pi[1] * t_l[0]
+            if i > 0:
+                _to_parent(R, p, i, fg_l, fg_a)
+                _to_parent(R, p, i, fm_l, fm_a)
+                _to_parent(R, p, i, fc_l, fc_a)

@@ -373,6 +373,11 @@ class UrdfRobot(Robot):
         #: each chain joint's parent is the one before it (the compiled Jacobian's case)
         self._serial = all(int(model.parents[j]) == (self._chain[i - 1] if i else 0)
                            for i, j in enumerate(self._chain))
+        #: the chain's joints as the compiled kernels (:mod:`toptour.model._chain`) take them
+        c = self._chain
+        self._chain_args = (self._idx_v[c], np.array([self._kind[j] == "R" for j in c]),
+                            self._axis[c], self._placement_R[c], self._placement_p[c],
+                            self._tool_p)
 
     def _set_limits(self, lower, upper, velocity, effort):
         model = self.model
@@ -499,7 +504,7 @@ class UrdfRobot(Robot):
         chain_path_dynamics`; equal to pinocchio's to 1e-12 relative, tested); otherwise
         three batched pinocchio RNEA passes, ``g = ID(q, 0, 0)``, ``m = ID(q, 0, q') - g``,
         ``c = ID(q, q', q'') - g`` (as the base class). On the six-axis example at 810 points
-        (one order's scheme and certificate points at N = 200): 0.87 ms compiled, 2.0 ms by
+        (one order's scheme and certificate points at N = 200): 0.42 ms compiled, 1.84 ms by
         pinocchio's batched RNEA (measured earlier at 3000 points: batched 6.7 ms, a Python
         loop of three ``rnea`` calls per point 18 ms).
         """
@@ -582,11 +587,8 @@ class UrdfRobot(Robot):
         K = q.shape[0]
         J = np.zeros((K, 6, self.n_dof))
         if _chain.HAVE_NUMBA and self._serial:
-            c = self._chain
-            _chain.chain_jacobian(np.ascontiguousarray(q, dtype=float), self._idx_v[c],
-                                  np.array([self._kind[j] == "R" for j in c]),
-                                  self._axis[c], self._placement_R[c], self._placement_p[c],
-                                  self._tool_p, self.n_dof, J)
+            _chain.chain_jacobian(np.ascontiguousarray(q, dtype=float), *self._chain_args,
+                                  self.n_dof, J)
             return J[0] if single else J
         poses = self._chain_poses(q)
         _, p_tool = self._tool_from(poses, K)
@@ -600,6 +602,18 @@ class UrdfRobot(Robot):
             else:
                 J[:, :3, col] = w
         return J[0] if single else J
+
+    def tool_velocity(self, q, qd) -> np.ndarray:
+        """Tool linear velocity ``J(q) qd`` (m/s, base frame), shape ``(K, 3)``; one
+        compiled loop on a serial chain (:func:`toptour.model._chain.chain_tool_velocity`)."""
+        if not (_chain.HAVE_NUMBA and self._serial):
+            return super().tool_velocity(q, qd)
+        q2, single = as_rows(q, self.n_dof)
+        qd2, _ = as_rows(qd, self.n_dof, "qd")
+        v = np.empty((q2.shape[0], 3))
+        f = np.ascontiguousarray
+        _chain.chain_tool_velocity(f(q2, dtype=float), f(qd2, dtype=float), *self._chain_args, v)
+        return v[0] if single else v
 
     def jacobian(self, q) -> np.ndarray:
         """Linear Jacobian of the tool point (m/rad), shape ``(K, 3, n)``."""

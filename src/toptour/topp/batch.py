@@ -151,7 +151,7 @@ def _fixed(robot, batch, grid, prescribed):
         seg = np.clip(np.searchsorted(batch.knots, s, side="right") - 1, 0, batch.n_pieces - 1)
         bb = np.repeat(np.arange(B), moving.size)
         q, dq, _ = batch.evaluate(np.tile(s, B), batch.piece(bb, np.tile(seg, B)))
-        factor = np.linalg.norm(np.einsum("kdn,kn->kd", robot.jacobian(q), dq),
+        factor = np.linalg.norm(robot.tool_velocity(q, dq),
                                 axis=1).reshape(B, moving.size)
         stuck = factor < _TINY_TOOL_FACTOR
         ok &= ~stuck.any(axis=1)

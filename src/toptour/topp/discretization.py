@@ -258,7 +258,8 @@ class SchemeArrays:
 
     ``interval`` (E',) and ``P, Q, lo, hi`` (..., E', R) (second-order rows); ``bound_*``
     the merged first-order bounds, ``bound_interval`` (E1,), the others (..., E1); ``scale``
-    (...,) a typical sdot^2 (1/s^2); ``rows`` the second-order columns' RowSet (names).
+    (...,) a typical sdot^2 (1/s^2); ``names``, ``families`` those of the second-order
+    columns (R,).
     """
 
     interval: np.ndarray
@@ -271,7 +272,8 @@ class SchemeArrays:
     bound_Q: np.ndarray
     bound_hi: np.ndarray
     scale: np.ndarray
-    rows: RowSet
+    names: tuple[str, ...]
+    families: tuple[str, ...]
 
 
 def scheme_arrays(rows: RowSet, grid: Grid, scheme: str, interval, alpha) -> SchemeArrays:
@@ -328,7 +330,8 @@ def scheme_arrays(rows: RowSet, grid: Grid, scheme: str, interval, alpha) -> Sch
         hi = np.concatenate([hi, phys_hi - off], axis=-2)
         interval = np.concatenate([interval, np.arange(N)])
     return SchemeArrays(interval=interval, P=P, Q=Q, lo=lo, hi=hi, bound_interval=bi,
-                        bound_P=bP, bound_Q=bQ, bound_hi=bhi, scale=scale, rows=rows)
+                        bound_P=bP, bound_Q=bQ, bound_hi=bhi, scale=scale, names=rows.names,
+                        families=rows.families)
 
 
 def _hull_arrays(rows: RowSet, grid: Grid) -> SchemeArrays:
@@ -339,10 +342,12 @@ def _hull_arrays(rows: RowSet, grid: Grid) -> SchemeArrays:
     out = _hull.hull_arrays(c(rows.A), c(rows.B), c(rows.lo), c(rows.hi), c(rows.offset), first,
                             grid.ds)
     interval, P, Q, lo, hi, bi, bP, bQ, bhi, scale = out
-    second = rows if not first.any() else rows.columns(~first)
+    second = (~first).tolist()
     return SchemeArrays(interval=interval, P=P, Q=Q, lo=lo, hi=hi, bound_interval=bi,
                         bound_P=bP, bound_Q=bQ, bound_hi=bhi, scale=np.float64(scale),
-                        rows=second)
+                        names=tuple(n for n, k in zip(rows.names, second, strict=True) if k),
+                        families=tuple(f for f, k in zip(rows.families, second, strict=True)
+                                       if k))
 
 
 @lru_cache(maxsize=64)
@@ -409,7 +414,7 @@ def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
         infeasible = problem
     return Discretization(
         timing=timing, grid=grid, scheme=scheme, interval=sa.interval, P=sa.P, Q=sa.Q,
-        lo=sa.lo, hi=sa.hi, names=sa.rows.names, families=sa.rows.families,
+        lo=sa.lo, hi=sa.hi, names=sa.names, families=sa.families,
         fixed_index=fidx, fixed_value=fval, fixed_names=fnames, infeasible=infeasible,
         bound_interval=sa.bound_interval, bound_P=sa.bound_P, bound_Q=sa.bound_Q,
         bound_hi=sa.bound_hi, scale=float(sa.scale), scheme_rows=rows, dense_rows=dense)

@@ -226,7 +226,7 @@ class Parameterization:
         qd = dq * sdot[:, None]
         qdd = dq * bk[:, None] + ddq * (sdot**2)[:, None]
         tau = robot.inverse_dynamics(q, qd, qdd)
-        speed = np.linalg.norm(np.einsum("kdn,kn->kd", robot.jacobian(q), qd), axis=1)
+        speed = np.linalg.norm(robot.tool_velocity(q, qd), axis=1)
         return Trajectory(t=times, s=s, q=q, qd=qd, qdd=qdd, tau=tau, tool_speed=speed)
 
     def limit_ratios(self, n_dense: int = 16) -> dict[str, float]:

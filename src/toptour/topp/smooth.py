@@ -163,7 +163,7 @@ def trajectory_at(timing, s, seg, sdot, sddot, sdddot, times) -> Trajectory:
     h = 1e-6  # s: d tau / dt = d/dh ID(q + h qd, qd + h qdd, qdd + h qddd)
     up = robot.inverse_dynamics(q + h * qd, qd + h * qdd, qdd + h * qddd)
     dn = robot.inverse_dynamics(q - h * qd, qd - h * qdd, qdd - h * qddd)
-    speed = np.linalg.norm(np.einsum("kdn,kn->kd", robot.jacobian(q), qd), axis=1)
+    speed = np.linalg.norm(robot.tool_velocity(q, qd), axis=1)
     return Trajectory(t=np.asarray(times, float), s=s, q=q, qd=qd, qdd=qdd, tau=tau,
                       tool_speed=speed, qddd=qddd, tau_rate=(up - dn) / (2 * h))
 

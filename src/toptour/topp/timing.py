@@ -85,7 +85,7 @@ class TimingProblem:
     def tool_speed_factor(self, s, segment=None) -> np.ndarray:
         """``|J(q(s)) q'(s)|`` (m per unit s), shape (K,): tool speed = factor * sdot."""
         q, dq, _ = self.path.evaluate(s, segment=segment)
-        return np.linalg.norm(np.einsum("kdn,kn->kd", self.robot.jacobian(q), dq), axis=1)
+        return np.linalg.norm(self.robot.tool_velocity(q, dq), axis=1)
 
     # -- discretization ---------------------------------------------------------------------
     def prescribed_speeds(self, grid: Grid):
