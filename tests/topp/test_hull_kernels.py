@@ -63,7 +63,7 @@ def test_hull_arrays_equal_scheme_arrays(name):
         disc = timing.discretize_on(grid)  # the compiled assembly
         interval, alpha, _, _ = D.layout(grid, "hull")
         ref = D.scheme_arrays(disc.scheme_rows, grid, "hull", interval, alpha)
-        got = D._hull_arrays(disc.scheme_rows, grid)
+        got = D.hull_arrays(disc.scheme_rows, grid)
         assert_same_arrays(got, ref)
         assert (got.names, got.families) == (ref.names, ref.families)
         assert _equal(disc.P, ref.P) and disc.scale == float(ref.scale)
@@ -104,7 +104,23 @@ def test_hull_arrays_on_random_rows(R, n_first):
     rows = _random_rows(rng, 3 * grid.n_intervals, R, first)
     interval, alpha, _, _ = D.layout(grid, "hull")
     ref = D.scheme_arrays(rows, grid, "hull", interval, alpha)
-    assert_same_arrays(D._hull_arrays(rows, grid), ref)
+    assert_same_arrays(D.hull_arrays(rows, grid), ref)
+
+
+def test_hull_arrays_with_a_batch_axis():
+    """Several programs at once (toptour.topp.batch) equal scheme_arrays' batched form."""
+    rng = np.random.default_rng(7)
+    grid = make_grid(np.array([0.0, 0.5, 1.0]), 12)
+    first = np.array([False, True, False, True, False])
+    parts = [_random_rows(rng, 3 * grid.n_intervals, first.size, first) for _ in range(4)]
+    stack = {f: np.stack([getattr(r, f) for r in parts]) for f in ("A", "B", "lo", "hi",
+                                                                   "offset")}
+    rows = dataclasses.replace(parts[0], **stack)
+    interval, alpha, _, _ = D.layout(grid, "hull")
+    ref = D.scheme_arrays(rows, grid, "hull", interval, alpha)
+    got = D.hull_arrays(rows, grid)
+    assert got.P.shape[0] == 4
+    assert_same_arrays(got, ref)
 
 
 @pytest.mark.parametrize("name", sorted(PROBLEMS))

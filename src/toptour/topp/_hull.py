@@ -27,9 +27,9 @@ NO_BOUND = 1e30
 
 
 @njit(cache=True)
-def _typical_a(A, B, lo, hi):
-    """:func:`toptour.topp.scaling.typical_a` of rows (E, R)."""
-    E, R = A.shape
+def _typical_a(A, B, lo, hi, b):
+    """:func:`toptour.topp.scaling.typical_a` of program ``b``'s rows (Bt, E, R)."""
+    _, E, R = A.shape
     if R == 0:
         return 1.0
     vals = np.empty(E)
@@ -37,8 +37,8 @@ def _typical_a(A, B, lo, hi):
     for e in range(E):
         best = np.inf
         for j in range(R):
-            margin = min(hi[e, j], -lo[e, j])
-            den = abs(A[e, j]) + abs(B[e, j])
+            margin = min(hi[b, e, j], -lo[b, e, j])
+            den = abs(A[b, e, j]) + abs(B[b, e, j])
             est = margin / den if (margin > 0 and den > 0) else np.inf
             if est < best:
                 best = est
@@ -55,21 +55,22 @@ def _typical_a(A, B, lo, hi):
 
 @njit(cache=True)
 def hull_arrays(A, B, lo, hi, off, first, ds):
-    """The ``"hull"`` scheme's rows of one program.
+    """The ``"hull"`` scheme's rows of ``Bt`` programs on one grid.
 
-    ``A, B, lo, hi, off`` (3N, R): the canonical rows at
+    ``A, B, lo, hi, off`` (Bt, 3N, R): the canonical rows at
     :func:`~toptour.topp.discretization.scheme_points` (interval ends interleaved, left then
     right, then the N midpoints); ``first`` (R,) marks the first-order columns; ``ds`` (N,).
 
     Returns ``(interval, P, Q, lo, hi, bound_interval, bound_P, bound_Q, bound_hi, scale)``
-    as :class:`~toptour.topp.discretization.SchemeArrays` holds them (second-order columns in
-    their order; bounds: the N + 1 merged grid-point bounds, then one Bernstein middle row per
-    first-order column and interval).
+    as :class:`~toptour.topp.discretization.SchemeArrays` holds them with a batch axis:
+    ``interval`` (3N,), ``P, Q, lo, hi`` (Bt, 3N, R2) (second-order columns in their order),
+    ``bound_interval`` (E1,), the other bounds (Bt, E1) (the N + 1 merged grid-point bounds,
+    then one Bernstein middle row per first-order column and interval), ``scale`` (Bt,).
     """
+    Bt = A.shape[0]
     N = ds.size
     E = 2 * N
-    R = A.shape[1]
-    scale = _typical_a(A, B, lo, hi)
+    R = A.shape[2]
     R1 = 0
     for j in range(R):
         if first[j]:
@@ -87,83 +88,93 @@ def hull_arrays(A, B, lo, hi, off, first, ds):
             sec[i2] = j
             i2 += 1
     inv2ds = 0.5 / ds
-    # rows at the ends (alpha 1 at the left end, 0 at the right) and the midpoints (1/2)
-    P = np.empty((3 * N, R2))
-    Q = np.empty((3 * N, R2))
-    lo2 = np.empty((3 * N, R2))
-    hi2 = np.empty((3 * N, R2))
     interval = np.empty(3 * N, np.int64)
     for k in range(N):
-        inv = inv2ds[k]
-        el, er, em = 2 * k, 2 * k + 1, E + k
-        interval[el] = k
-        interval[er] = k
+        interval[2 * k] = k
+        interval[2 * k + 1] = k
         interval[2 * N + k] = k
-        for i in range(R2):
-            j = sec[i]
-            pl = 1.0 * A[el, j] - B[el, j] * inv
-            ql = (1 - 1.0) * A[el, j] + B[el, j] * inv
-            pr = 0.0 * A[er, j] - B[er, j] * inv
-            qr = (1 - 0.0) * A[er, j] + B[er, j] * inv
-            pm = 0.5 * A[em, j] - B[em, j] * inv
-            qm = (1 - 0.5) * A[em, j] + B[em, j] * inv
-            P[el, i] = pl
-            Q[el, i] = ql
-            P[er, i] = pr
-            Q[er, i] = qr
-            P[2 * N + k, i] = 2 * pm - 0.5 * (pl + pr)
-            Q[2 * N + k, i] = 2 * qm - 0.5 * (ql + qr)
-            lo2[el, i] = lo[el, j]
-            lo2[er, i] = lo[er, j]
-            hi2[el, i] = hi[el, j]
-            hi2[er, i] = hi[er, j]
-            offh = 2 * off[em, j] - 0.5 * (off[el, j] + off[er, j])
-            plo = max(max(lo[el, j] + off[el, j], lo[er, j] + off[er, j]),
-                      lo[em, j] + off[em, j])
-            phi = min(min(hi[el, j] + off[el, j], hi[er, j] + off[er, j]),
-                      hi[em, j] + off[em, j])
-            lo2[2 * N + k, i] = plo - offh
-            hi2[2 * N + k, i] = phi - offh
     nb = (N + 1 + N * R1) if R1 else 0
     bi = np.empty(nb, np.int64)
-    bP = np.empty(nb)
-    bQ = np.empty(nb)
-    bhi = np.empty(nb)
     if R1:
+        for g in range(N + 1):
+            bi[g] = min(g, N - 1)
+        for i in range(R1):
+            for k in range(N):
+                bi[N + 1 + i * N + k] = k
+    scale = np.empty(Bt)
+    P = np.empty((Bt, 3 * N, R2))
+    Q = np.empty((Bt, 3 * N, R2))
+    lo2 = np.empty((Bt, 3 * N, R2))
+    hi2 = np.empty((Bt, 3 * N, R2))
+    bP = np.empty((Bt, nb))
+    bQ = np.empty((Bt, nb))
+    bhi = np.empty((Bt, nb))
+    at_grid = np.empty(N + 1)
+    for b in range(Bt):
+        scale[b] = _typical_a(A, B, lo, hi, b)
+        # rows at the ends (alpha 1 at the left end, 0 at the right) and the midpoints (1/2)
+        for k in range(N):
+            inv = inv2ds[k]
+            el, er, em = 2 * k, 2 * k + 1, E + k
+            for i in range(R2):
+                j = sec[i]
+                pl = 1.0 * A[b, el, j] - B[b, el, j] * inv
+                ql = (1 - 1.0) * A[b, el, j] + B[b, el, j] * inv
+                pr = 0.0 * A[b, er, j] - B[b, er, j] * inv
+                qr = (1 - 0.0) * A[b, er, j] + B[b, er, j] * inv
+                pm = 0.5 * A[b, em, j] - B[b, em, j] * inv
+                qm = (1 - 0.5) * A[b, em, j] + B[b, em, j] * inv
+                P[b, el, i] = pl
+                Q[b, el, i] = ql
+                P[b, er, i] = pr
+                Q[b, er, i] = qr
+                P[b, 2 * N + k, i] = 2 * pm - 0.5 * (pl + pr)
+                Q[b, 2 * N + k, i] = 2 * qm - 0.5 * (ql + qr)
+                lo2[b, el, i] = lo[b, el, j]
+                lo2[b, er, i] = lo[b, er, j]
+                hi2[b, el, i] = hi[b, el, j]
+                hi2[b, er, i] = hi[b, er, j]
+                offh = 2 * off[b, em, j] - 0.5 * (off[b, el, j] + off[b, er, j])
+                plo = max(max(lo[b, el, j] + off[b, el, j], lo[b, er, j] + off[b, er, j]),
+                          lo[b, em, j] + off[b, em, j])
+                phi = min(min(hi[b, el, j] + off[b, el, j], hi[b, er, j] + off[b, er, j]),
+                          hi[b, em, j] + off[b, em, j])
+                lo2[b, 2 * N + k, i] = plo - offh
+                hi2[b, 2 * N + k, i] = phi - offh
+        if R1 == 0:
+            continue
         # the merged bounds a_k <= MVC(s_k): the least of the speed limits at both sides
-        at_grid = np.full(N + 1, np.inf)
+        at_grid[:] = np.inf
         for e in range(E):
             mvc = np.inf
             for i in range(R1):
                 j = fo[i]
-                lim = hi[e, j] / A[e, j] if A[e, j] > 0 else np.inf
+                lim = hi[b, e, j] / A[b, e, j] if A[b, e, j] > 0 else np.inf
                 if lim < mvc:
                     mvc = lim
             g = e // 2 + (e % 2)
             if mvc < at_grid[g]:
                 at_grid[g] = mvc
         for g in range(N + 1):
-            bi[g] = min(g, N - 1)
-            bP[g] = 0.0 if g == N else 1.0
-            bQ[g] = 1.0 if g == N else 0.0
-            bhi[g] = min(at_grid[g], NO_BOUND)
+            bP[b, g] = 0.0 if g == N else 1.0
+            bQ[b, g] = 1.0 if g == N else 0.0
+            bhi[b, g] = min(at_grid[g], NO_BOUND)
         # one Bernstein middle row per speed limit and interval
         for i in range(R1):
             j = fo[i]
             for k in range(N):
                 inv = inv2ds[k]
                 el, er, em = 2 * k, 2 * k + 1, E + k
-                pl = 1.0 * A[el, j] - B[el, j] * inv
-                ql = (1 - 1.0) * A[el, j] + B[el, j] * inv
-                pr = 0.0 * A[er, j] - B[er, j] * inv
-                qr = (1 - 0.0) * A[er, j] + B[er, j] * inv
-                pm = 0.5 * A[em, j] - B[em, j] * inv
-                qm = (1 - 0.5) * A[em, j] + B[em, j] * inv
+                pl = 1.0 * A[b, el, j] - B[b, el, j] * inv
+                ql = (1 - 1.0) * A[b, el, j] + B[b, el, j] * inv
+                pr = 0.0 * A[b, er, j] - B[b, er, j] * inv
+                qr = (1 - 0.0) * A[b, er, j] + B[b, er, j] * inv
+                pm = 0.5 * A[b, em, j] - B[b, em, j] * inv
+                qm = (1 - 0.5) * A[b, em, j] + B[b, em, j] * inv
                 r = N + 1 + i * N + k
-                bi[r] = k
-                bP[r] = 2 * pm - 0.5 * (pl + pr)
-                bQ[r] = 2 * qm - 0.5 * (ql + qr)
-                bhi[r] = min(min(min(hi[el, j], hi[er, j]), hi[em, j]), NO_BOUND)
+                bP[b, r] = 2 * pm - 0.5 * (pl + pr)
+                bQ[b, r] = 2 * qm - 0.5 * (ql + qr)
+                bhi[b, r] = min(min(min(hi[b, el, j], hi[b, er, j]), hi[b, em, j]), NO_BOUND)
     return interval, P, Q, lo2, hi2, bi, bP, bQ, bhi, scale
 
 
@@ -328,8 +339,9 @@ def warm_up() -> None:
     z = np.zeros((3, 1))
     first = np.zeros(1, np.bool_)
     ds = np.ones(1)
-    out = hull_arrays(A, z, -A, A, z, first, ds)
-    scaled_rows(out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], 1.0)
+    out = hull_arrays(A[None], z[None], -A[None], A[None], z[None], first, ds)
+    scaled_rows(out[0], out[1][0], out[2][0], out[3][0], out[4][0], out[5], out[6][0],
+                out[7][0], out[8][0], 1.0)
     interval = np.zeros(3, np.int64)
     alpha = np.array([1.0, 0.0, 0.5])
     kd = np.zeros(2, np.int64)

@@ -33,8 +33,16 @@ import numpy as np
 
 from ..constraints.base import PATH_ONLY, PathData
 from ..model.path import cubic_derivatives
+from . import _hull
 from .certify import DENSE_U, GRID_TOL, N_DENSE, _values, coarse_intervals
-from .discretization import distinct_points, interval_points, layout, scheme_arrays, scheme_points
+from .discretization import (
+    distinct_points,
+    hull_arrays,
+    interval_points,
+    layout,
+    scheme_arrays,
+    scheme_points,
+)
 from .registry import REFINE_TOL
 from .scaling import scaled_arrays
 from .solvers import _ipm_kernels as _k
@@ -181,8 +189,12 @@ def batch_scheme(robot, limits, paths: CubicBatch, grid, scheme: str = BATCH_SCH
                                 paths.piece(np.repeat(np.arange(B), K), np.tile(seg, B))))
     rows = rows.batched(B)
     rows_s = rows.take(slice(0, K1)).take(index)
-    interval, alpha, _, _ = layout(grid, scheme)
-    return (scheme_arrays(rows_s, grid, scheme, interval, alpha), rows_s,
+    if scheme == "hull" and _hull.HAVE_NUMBA:
+        sa = hull_arrays(rows_s, grid)
+    else:
+        interval, alpha, _, _ = layout(grid, scheme)
+        sa = scheme_arrays(rows_s, grid, scheme, interval, alpha)
+    return (sa, rows_s,
             rows.take(slice(K1, None)) if dense_u is not None else None)
 
 

@@ -334,17 +334,22 @@ def scheme_arrays(rows: RowSet, grid: Grid, scheme: str, interval, alpha) -> Sch
                         families=rows.families)
 
 
-def _hull_arrays(rows: RowSet, grid: Grid) -> SchemeArrays:
-    """:func:`scheme_arrays` for ``"hull"``, one program, compiled (:mod:`toptour.topp._hull`,
-    the same arithmetic; held equal to this module's numpy form by the tests)."""
+def hull_arrays(rows: RowSet, grid: Grid) -> SchemeArrays:
+    """:func:`scheme_arrays` for ``"hull"``, compiled (:func:`toptour.topp._hull.hull_arrays`,
+    the same arithmetic, held equal to the numpy form by the tests): rows (E, R) for one
+    program, or (B, E, R) for a batch (:mod:`toptour.topp.batch`)."""
     first = rows.orders == FIRST_ORDER
-    c = np.ascontiguousarray
+    single = rows.A.ndim == 2
+    c = (lambda x: np.ascontiguousarray(x)[None]) if single else np.ascontiguousarray
     out = _hull.hull_arrays(c(rows.A), c(rows.B), c(rows.lo), c(rows.hi), c(rows.offset), first,
                             grid.ds)
     interval, P, Q, lo, hi, bi, bP, bQ, bhi, scale = out
+    if single:
+        P, Q, lo, hi, bP, bQ, bhi, scale = P[0], Q[0], lo[0], hi[0], bP[0], bQ[0], bhi[0], \
+            np.float64(scale[0])
     second = (~first).tolist()
     return SchemeArrays(interval=interval, P=P, Q=Q, lo=lo, hi=hi, bound_interval=bi,
-                        bound_P=bP, bound_Q=bQ, bound_hi=bhi, scale=np.float64(scale),
+                        bound_P=bP, bound_Q=bQ, bound_hi=bhi, scale=scale,
                         names=tuple(n for n, k in zip(rows.names, second, strict=True) if k),
                         families=tuple(f for f, k in zip(rows.families, second, strict=True)
                                        if k))
@@ -407,7 +412,7 @@ def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
         rows, dense = both.take(index), both.take(slice(s_u.size, None))
     else:
         rows = timing.limits.rows(PathData(timing.path, timing.robot, s_u, seg_u)).take(index)
-    sa = (_hull_arrays(rows, grid) if scheme == "hull" and _hull.HAVE_NUMBA else
+    sa = (hull_arrays(rows, grid) if scheme == "hull" and _hull.HAVE_NUMBA else
           scheme_arrays(rows, grid, scheme, interval, alpha))
     fidx, fval, problem, fnames = timing.fixed_speeds(grid)
     if infeasible is None:
