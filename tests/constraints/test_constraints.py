@@ -80,3 +80,36 @@ def test_position_limit_finds_the_exact_extremum_of_any_degree(degree):
     assert PositionLimit(bottom - 1e-6, far).path_violation(path) is None
     msg = PositionLimit(bottom + 1e-6, far).path_violation(path)
     assert msg is not None and "below position_lower" in msg
+
+
+def test_cubic_stationary_points_closed_form_equal_the_companion_roots():
+    """Cubic paths take the closed-form roots of q' (the stable quadratic formula): the same
+    points inside each segment as the eigenvalues of q''s companion matrix, also at (near)
+    double roots, where both are accurate only to about sqrt(eps)."""
+    from toptour.constraints.limits import _stationary_points
+
+    rng = np.random.default_rng(12)
+    S, n = 60, 6
+    c = rng.normal(size=(S, 4, n))
+    c[:10, 1] = c[:10, 2] ** 2 / (3 * c[:10, 3])  # q' with a double root
+    c[10:15, 2] = 0.0  # q' even: b = 0
+    h = rng.uniform(0.05, 3.0, S)
+    got = np.sort(_stationary_points(c, h), axis=0)
+    der = np.moveaxis(c[:, 1:] * np.array([1.0, 2.0, 3.0])[None, :, None], 2, 1).reshape(-1, 3)
+    roots = np.array([np.linalg.eigvals(np.array([[0.0, -d[0] / d[2]], [1.0, -d[1] / d[2]]]))
+                      for d in der])
+    hh = np.repeat(h, n)[:, None]
+    real = np.abs(roots.imag) <= 1e-9 * (1.0 + np.abs(roots.real))
+    inside = real & (roots.real > 0) & (roots.real < hh)
+    ref = np.moveaxis(np.where(inside, roots.real, 0.0).reshape(S, n, 2), 2, 0)
+    ref = np.sort(ref, axis=0)
+    assert (ref > 0).sum() > 100
+    simple = np.ones((S, n), bool)
+    simple[:10] = False
+    np.testing.assert_allclose(got[:, simple], ref[:, simple], rtol=0, atol=1e-12)
+    # at a double root the eigenvalues may come out as a complex pair just above the
+    # "real" threshold; the closed form then keeps the (inflection) point, a harmless extra
+    # candidate, and never loses one the eigenvalues find
+    for i, j in zip(*np.nonzero(~simple), strict=True):
+        for x in ref[:, i, j][ref[:, i, j] > 0]:
+            assert np.min(np.abs(got[:, i, j] - x)) < 1e-7
