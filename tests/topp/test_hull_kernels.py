@@ -123,19 +123,72 @@ def test_hull_arrays_with_a_batch_axis():
     assert_same_arrays(got, ref)
 
 
+def _numpy_scaled(monkeypatch, *args):
+    with monkeypatch.context() as m:
+        m.setattr(_hull, "HAVE_NUMBA", False)
+        return scaling.scaled_arrays(*args)
+
+
+def _assert_same_scaled(got, ref):
+    for f in ("k", "p", "q", "rhs", "weight", "source"):
+        assert _equal(getattr(got, f), getattr(ref, f)), f
+    assert _equal(got.sigma, ref.sigma)
+
+
 @pytest.mark.parametrize("name", sorted(PROBLEMS))
-def test_scaled_rows_equal_scaled_arrays(name):
+def test_scaled_rows_equal_scaled_arrays(name, monkeypatch):
     for timing, grid in _discretizations(PROBLEMS[name], 2):
         disc = timing.discretize_on(grid)
         for sigma in (None, 0.37):
             got = scaling.scaled_rows(disc, sigma)  # compiled
             s = disc.scale if sigma is None else sigma
-            ref = scaling.scaled_arrays(disc.interval, disc.P, disc.Q, disc.lo, disc.hi,
-                                        disc.bound_interval, disc.bound_P, disc.bound_Q,
-                                        disc.bound_hi, s)
-            for f in ("k", "p", "q", "rhs", "weight", "source"):
-                assert _equal(getattr(got, f), getattr(ref, f)), f
-            assert got.sigma == ref.sigma
+            ref = _numpy_scaled(monkeypatch, disc.interval, disc.P, disc.Q, disc.lo, disc.hi,
+                                disc.bound_interval, disc.bound_P, disc.bound_Q,
+                                disc.bound_hi, s)
+            _assert_same_scaled(got, ref)
+
+
+def test_scaled_arrays_with_a_batch_axis(monkeypatch):
+    rng = np.random.default_rng(8)
+    grid = make_grid(np.array([0.0, 0.5, 1.0]), 12)
+    first = np.array([False, True, False, True, False])
+    parts = [_random_rows(rng, 3 * grid.n_intervals, first.size, first) for _ in range(3)]
+    stack = {f: np.stack([getattr(r, f) for r in parts]) for f in ("A", "B", "lo", "hi",
+                                                                   "offset")}
+    sa = D.hull_arrays(dataclasses.replace(parts[0], **stack), grid)
+    args = (sa.interval, sa.P, sa.Q, sa.lo, sa.hi, sa.bound_interval, sa.bound_P, sa.bound_Q,
+            sa.bound_hi, sa.scale)
+    got = scaling.scaled_arrays(*args)
+    assert got.p.shape[0] == 3 and np.isinf(sa.lo).any()
+    _assert_same_scaled(got, _numpy_scaled(monkeypatch, *args))
+
+
+def test_batched_hull_checks_equal_numpy(monkeypatch):
+    """certify.hull_checks (what topp.batch certifies with) compiled and in numpy, on
+    profiles that break limits at the grid, between grid points and on coarse intervals."""
+    prob = PROBLEMS["paper, speeds and one-sided accelerations"]
+    rng = np.random.default_rng(9)
+    timing, grid = next(_discretizations(prob, 6, grids=(40,)))
+    disc = timing.discretize_on(grid)
+    a0 = R.solve_discretization(disc, "convex").a
+    a = np.stack([a0, a0 * 1.2] + [np.maximum(a0 * (1 + 0.3 * rng.normal(size=a0.size)), 0)
+                                   for _ in range(4)])
+    b = np.diff(a, axis=1) / (2 * grid.ds)
+    rows = dataclasses.replace(disc.scheme_rows, **{
+        f: np.ascontiguousarray(np.broadcast_to(getattr(disc.scheme_rows, f),
+                                                (a.shape[0],) + disc.scheme_rows.A.shape))
+        for f in ("A", "B", "lo", "hi", "offset")})
+    dense = dataclasses.replace(disc.dense_rows, **{
+        f: np.ascontiguousarray(np.broadcast_to(getattr(disc.dense_rows, f),
+                                                (a.shape[0],) + disc.dense_rows.A.shape))
+        for f in ("A", "B", "lo", "hi", "offset")})
+    got = certify.hull_checks(rows, dense, grid, a, b)
+    with monkeypatch.context() as m:
+        m.setattr(_hull, "HAVE_NUMBA", False)
+        ref = certify.hull_checks(rows, dense, grid, a, b)
+    for x, y in zip(got, ref, strict=True):
+        assert _equal(x, y)
+    assert ref[0].max() > 1.01 and ref[6].any() and not ref[6].all()
 
 
 def _profiles(disc, rng):

@@ -17,44 +17,81 @@ from .._util import HAVE_NUMBA, njit  # noqa: F401 - HAVE_NUMBA re-exported
 
 
 @njit(cache=True, inline="always")
+def _joint_rotation(place_R, i, axis, x, out):
+    """``out = place_R[i] @ G``, G the rotation by ``x`` (rad) about ``axis[i]``: Rodrigues'
+    formula, or its two-column form when the axis is a coordinate axis (``+-e_x``, ``+-e_y``,
+    ``+-e_z``, as in most URDFs)."""
+    ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
+    s, c = math.sin(x), math.cos(x)
+    if ux == 0.0 and uy == 0.0 and abs(uz) == 1.0:
+        ss = s * uz
+        for a in range(3):
+            p0, p1 = place_R[i, a, 0], place_R[i, a, 1]
+            out[a, 0] = p0 * c + p1 * ss
+            out[a, 1] = p1 * c - p0 * ss
+            out[a, 2] = place_R[i, a, 2]
+    elif ux == 0.0 and uz == 0.0 and abs(uy) == 1.0:
+        ss = s * uy
+        for a in range(3):
+            p0, p2 = place_R[i, a, 0], place_R[i, a, 2]
+            out[a, 0] = p0 * c - p2 * ss
+            out[a, 1] = place_R[i, a, 1]
+            out[a, 2] = p2 * c + p0 * ss
+    elif uy == 0.0 and uz == 0.0 and abs(ux) == 1.0:
+        ss = s * ux
+        for a in range(3):
+            p1, p2 = place_R[i, a, 1], place_R[i, a, 2]
+            out[a, 0] = place_R[i, a, 0]
+            out[a, 1] = p1 * c + p2 * ss
+            out[a, 2] = p2 * c - p1 * ss
+    else:
+        t = 1.0 - c
+        g00 = 1.0 + t * (-(uy * uy) - uz * uz)
+        g01 = -s * uz + t * (ux * uy)
+        g02 = s * uy + t * (ux * uz)
+        g10 = s * uz + t * (ux * uy)
+        g11 = 1.0 + t * (-(ux * ux) - uz * uz)
+        g12 = -s * ux + t * (uy * uz)
+        g20 = -s * uy + t * (ux * uz)
+        g21 = s * ux + t * (uy * uz)
+        g22 = 1.0 + t * (-(ux * ux) - uy * uy)
+        for a in range(3):
+            r0, r1, r2 = place_R[i, a, 0], place_R[i, a, 1], place_R[i, a, 2]
+            out[a, 0] = r0 * g00 + r1 * g10 + r2 * g20
+            out[a, 1] = r0 * g01 + r1 * g11 + r2 * g21
+            out[a, 2] = r0 * g02 + r1 * g12 + r2 * g22
+
+
+@njit(cache=True, inline="always")
 def _chain_frames(q, k, idx_v, revolute, axis, place_R, place_p, tool_p, R, Rn, G, p, w, pj):
     """Forward kinematics of configuration ``q[k]``: each chain joint's axis ``w[i]`` and
-    origin ``pj[i]`` in the base frame (after its own motion), and the tool point (returned)."""
+    origin ``pj[i]`` in the base frame (after its own motion), and the tool point (returned).
+    ``R``, ``Rn``, ``G`` (3, 3) and ``p`` (3,) are work space."""
     m = idx_v.size
     for a in range(3):
         p[a] = 0.0
         for b in range(3):
             R[a, b] = 1.0 if a == b else 0.0
     for i in range(m):
-        # placement: p += R place_p, R = R place_R
+        # placement and motion: p += R place_p, R = R (place_R G(q)) (or R place_R, and
+        # p += R axis q for a prismatic joint)
         for a in range(3):
             p[a] += R[a, 0] * place_p[i, 0] + R[a, 1] * place_p[i, 1] + R[a, 2] * place_p[i, 2]
-        for a in range(3):
-            for b in range(3):
-                Rn[a, b] = (R[a, 0] * place_R[i, 0, b] + R[a, 1] * place_R[i, 1, b]
-                            + R[a, 2] * place_R[i, 2, b])
         x = q[k, idx_v[i]]
-        ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
         if revolute[i]:
-            s, c = math.sin(x), math.cos(x)
-            t = 1.0 - c
-            # Rodrigues: I + s [u]x + (1 - c) [u]x^2
-            G[0, 0] = 1.0 + t * (-(uy * uy) - uz * uz)
-            G[0, 1] = -s * uz + t * (ux * uy)
-            G[0, 2] = s * uy + t * (ux * uz)
-            G[1, 0] = s * uz + t * (ux * uy)
-            G[1, 1] = 1.0 + t * (-(ux * ux) - uz * uz)
-            G[1, 2] = -s * ux + t * (uy * uz)
-            G[2, 0] = -s * uy + t * (ux * uz)
-            G[2, 1] = s * ux + t * (uy * uz)
-            G[2, 2] = 1.0 + t * (-(ux * ux) - uy * uy)
-            for a in range(3):
-                for b in range(3):
-                    R[a, b] = Rn[a, 0] * G[0, b] + Rn[a, 1] * G[1, b] + Rn[a, 2] * G[2, b]
+            _joint_rotation(place_R, i, axis, x, G)
         else:
             for a in range(3):
                 for b in range(3):
-                    R[a, b] = Rn[a, b]
+                    G[a, b] = place_R[i, a, b]
+        for a in range(3):
+            for b in range(3):
+                Rn[a, b] = R[a, 0] * G[0, b] + R[a, 1] * G[1, b] + R[a, 2] * G[2, b]
+        for a in range(3):
+            for b in range(3):
+                R[a, b] = Rn[a, b]
+        ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
+        if not revolute[i]:
             for a in range(3):
                 p[a] += (R[a, 0] * ux + R[a, 1] * uy + R[a, 2] * uz) * x
         for a in range(3):
@@ -202,6 +239,7 @@ def chain_path_dynamics(q, dq, ddq, revolute, axis, place_R, place_p, mass, com,
     K, n = q.shape
     R = np.empty((n, 3, 3))
     p = np.empty((n, 3))
+    G = np.empty((3, 3))
     # motions and forces of the three passes, row i + 1 for body i, row 0 the base
     ag_l, ag_a = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
     am_l, am_a = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
@@ -218,23 +256,11 @@ def chain_path_dynamics(q, dq, ddq, revolute, axis, place_R, place_p, mass, com,
             x = q[k, i]
             ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
             if revolute[i]:
-                s, c = math.sin(x), math.cos(x)
-                t = 1.0 - c
-                g00 = 1.0 + t * (-(uy * uy) - uz * uz)
-                g01 = -s * uz + t * (ux * uy)
-                g02 = s * uy + t * (ux * uz)
-                g10 = s * uz + t * (ux * uy)
-                g11 = 1.0 + t * (-(ux * ux) - uz * uz)
-                g12 = -s * ux + t * (uy * uz)
-                g20 = -s * uy + t * (ux * uz)
-                g21 = s * ux + t * (uy * uz)
-                g22 = 1.0 + t * (-(ux * ux) - uy * uy)
+                _joint_rotation(place_R, i, axis, x, G)
                 for a in range(3):
                     p[i, a] = place_p[i, a]
-                    r0, r1, r2 = place_R[i, a, 0], place_R[i, a, 1], place_R[i, a, 2]
-                    R[i, a, 0] = r0 * g00 + r1 * g10 + r2 * g20
-                    R[i, a, 1] = r0 * g01 + r1 * g11 + r2 * g21
-                    R[i, a, 2] = r0 * g02 + r1 * g12 + r2 * g22
+                    for b in range(3):
+                        R[i, a, b] = G[a, b]
             else:
                 for a in range(3):
                     p[i, a] = place_p[i, a] + (place_R[i, a, 0] * ux + place_R[i, a, 1] * uy

@@ -186,51 +186,67 @@ def _weight(p, q, bound):
 
 @njit(cache=True)
 def scaled_rows(interval, P, Q, lo, hi, bound_interval, bound_P, bound_Q, bound_hi, sigma):
-    """:func:`toptour.topp.scaling.scaled_arrays` of one program: ``(k, p, q, rhs, weight,
-    source)``, each (L,): the rows' finite upper sides, then their finite lower sides, then
-    the bounds, each point by point and column by column."""
-    E, R = P.shape
+    """:func:`toptour.topp.scaling.scaled_arrays` of ``Bt`` programs of one structure:
+    ``P, Q, lo, hi`` (Bt, E, R), the bounds (Bt, E1), ``sigma`` (Bt,). Returns ``(k, p, q,
+    rhs, weight, source)``: ``k``, ``source`` (L,), the others (Bt, L): the rows' finite upper
+    sides, then their finite lower sides, then the bounds, each point by point and column by
+    column (which sides are finite is read from the first row of the first program)."""
+    Bt, E, R = P.shape
     fin_hi = np.zeros(R, np.bool_)
     fin_lo = np.zeros(R, np.bool_)
     n_hi = 0
     n_lo = 0
-    if E:
+    if E and Bt:
         for j in range(R):
-            fin_hi[j] = np.isfinite(hi[0, j])
-            fin_lo[j] = np.isfinite(lo[0, j])
+            fin_hi[j] = np.isfinite(hi[0, 0, j])
+            fin_lo[j] = np.isfinite(lo[0, 0, j])
             n_hi += fin_hi[j]
             n_lo += fin_lo[j]
-    nb = bound_hi.size
+    nb = bound_hi.shape[1]
     L = E * (n_hi + n_lo) + nb
     k = np.empty(L, np.int64)
-    p = np.empty(L)
-    q = np.empty(L)
-    r = np.empty(L)
-    w = np.empty(L)
     src = np.empty(L, np.int64)
+    p = np.empty((Bt, L))
+    q = np.empty((Bt, L))
+    r = np.empty((Bt, L))
+    w = np.empty((Bt, L))
     n = 0
     for e in range(E):
         for j in range(R):
             if fin_hi[j]:
-                pe, qe = P[e, j] * sigma, Q[e, j] * sigma
-                we = _weight(pe, qe, hi[e, j])
-                k[n], p[n], q[n], r[n], w[n], src[n] = (interval[e], pe / we, qe / we,
-                                                        hi[e, j] / we, we, e * R + j)
+                k[n], src[n] = interval[e], e * R + j
                 n += 1
     for e in range(E):
         for j in range(R):
             if fin_lo[j]:
-                pe, qe = P[e, j] * sigma, Q[e, j] * sigma
-                we = _weight(pe, qe, lo[e, j])
-                k[n], p[n], q[n], r[n], w[n], src[n] = (interval[e], -pe / we, -qe / we,
-                                                        -lo[e, j] / we, we, -(e * R + j) - 1)
+                k[n], src[n] = interval[e], -(e * R + j) - 1
                 n += 1
     for i in range(nb):
-        pe, qe, he = bound_P[i] * sigma, bound_Q[i] * sigma, bound_hi[i]
-        we = _weight(pe, qe, he)
-        k[n], p[n], q[n], r[n], w[n], src[n] = (bound_interval[i], pe / we, qe / we, he / we,
-                                                we, E * R + i)
+        k[n], src[n] = bound_interval[i], E * R + i
         n += 1
+    for b in range(Bt):
+        sig = sigma[b]
+        n = 0
+        for e in range(E):
+            for j in range(R):
+                if fin_hi[j]:
+                    pe, qe = P[b, e, j] * sig, Q[b, e, j] * sig
+                    we = _weight(pe, qe, hi[b, e, j])
+                    p[b, n], q[b, n], r[b, n], w[b, n] = pe / we, qe / we, hi[b, e, j] / we, we
+                    n += 1
+        for e in range(E):
+            for j in range(R):
+                if fin_lo[j]:
+                    pe, qe = P[b, e, j] * sig, Q[b, e, j] * sig
+                    we = _weight(pe, qe, lo[b, e, j])
+                    p[b, n], q[b, n], r[b, n], w[b, n] = (-pe / we, -qe / we, -lo[b, e, j] / we,
+                                                          we)
+                    n += 1
+        for i in range(nb):
+            pe, qe, he = bound_P[b, i] * sig, bound_Q[b, i] * sig, bound_hi[b, i]
+            we = _weight(pe, qe, he)
+            p[b, n], q[b, n], r[b, n], w[b, n] = pe / we, qe / we, he / we, we
+            n += 1
     return k, p, q, r, w, src
 
 
@@ -272,60 +288,70 @@ def _limit_size(lo, hi, off):
 @njit(cache=True)
 def hull_check(A, B, lo, hi, off, squared, interval, alpha, Ad, Bd, lod, hid, offd, kd, ud,
                a, b, remainder_tol, headroom):
-    """The certificate's checks of a ``"hull"`` profile ``a`` (N+1,), ``b`` (N,).
+    """The certificate's checks of ``Bt`` ``"hull"`` profiles ``a`` (Bt, N+1), ``b`` (Bt, N).
 
-    Scheme-point rows ``A, ...`` (3N, R) at ``interval``, ``alpha`` (3N,)
-    (:func:`~toptour.topp.discretization.scheme_points`); dense rows ``Ad, ...`` (D, R) at
+    Scheme-point rows ``A, ...`` (Bt, 3N, R) at ``interval``, ``alpha`` (3N,)
+    (:func:`~toptour.topp.discretization.scheme_points`); dense rows ``Ad, ...`` (Bt, D, R) at
     intervals ``kd`` and fractions ``ud`` (D,), ``D / N`` points per interval in order.
 
-    Returns ``(worst_grid, e_grid, j_grid, worst_dense, e_dense, j_dense, coarse)``: the
-    largest limit use and where (first in point-then-column order), at the scheme's points
-    and at the dense ones, and the intervals to resample (``certify.coarse_intervals``).
+    Returns ``(worst_grid, e_grid, j_grid, worst_dense, e_dense, j_dense, coarse)``, each
+    (Bt,) but ``coarse`` (Bt, N): per program the largest limit use and where (first in
+    point-then-column order), at the scheme's points and at the dense ones, and the intervals
+    to resample (``certify.coarse_intervals``).
     """
-    E, R = A.shape
-    N = b.size
-    wg, eg, jg = -np.inf, 0, 0
-    v_s = np.empty((E, R))
-    for e in range(E):
-        i = interval[e]
-        al = alpha[e]
-        ae = al * a[i] + (1 - al) * a[i + 1]
-        be = b[i]
-        for j in range(R):
-            v = A[e, j] * ae + B[e, j] * be + off[e, j]
-            v_s[e, j] = v
-            rr = _ratio(v, lo[e, j] + off[e, j], hi[e, j] + off[e, j], squared[j])
-            if rr > wg:
-                wg, eg, jg = rr, e, j
-    if E * R == 0:
-        wg = 0.0
+    Bt, E, R = A.shape
+    N = b.shape[1]
     D = kd.size
-    wd, ed, jd = -np.inf, 0, 0
-    coarse = np.zeros(N, np.bool_)
-    for d in range(D):
-        k = kd[d]
-        u = ud[d]
-        ad = max(a[k] + (a[k + 1] - a[k]) * u, 0.0)
-        bd = b[k]
-        flag = False
-        for j in range(R):
-            v = Ad[d, j] * ad + Bd[d, j] * bd + offd[d, j]
-            rr = _ratio(v, lod[d, j] + offd[d, j], hid[d, j] + offd[d, j], squared[j])
-            if rr > wd:
-                wd, ed, jd = rr, d, j
-            lim = _limit_size(lod[d, j], hid[d, j], offd[d, j])
-            v0 = v_s[2 * k, j]
-            v1 = v_s[2 * k + 1, j]
-            vm = v_s[2 * N + k, j]
-            quad = v0 * (1 - u) * (1 - 2 * u) + vm * 4 * u * (1 - u) + v1 * u * (2 * u - 1)
-            rem = abs(v - quad) / lim
-            near = abs(v) / lim + headroom * rem >= 1 - 1e-2
-            if rem > remainder_tol and near:
-                flag = True
-        if flag:
-            coarse[k] = True
-    if D * R == 0:
-        wd = 0.0
+    wg = np.zeros(Bt)
+    eg = np.zeros(Bt, np.int64)
+    jg = np.zeros(Bt, np.int64)
+    wd = np.zeros(Bt)
+    ed = np.zeros(Bt, np.int64)
+    jd = np.zeros(Bt, np.int64)
+    coarse = np.zeros((Bt, N), np.bool_)
+    v_s = np.empty((E, R))
+    for p in range(Bt):
+        w_, e_, j_ = -np.inf, 0, 0
+        for e in range(E):
+            i = interval[e]
+            al = alpha[e]
+            ae = al * a[p, i] + (1 - al) * a[p, i + 1]
+            be = b[p, i]
+            for j in range(R):
+                v = A[p, e, j] * ae + B[p, e, j] * be + off[p, e, j]
+                v_s[e, j] = v
+                rr = _ratio(v, lo[p, e, j] + off[p, e, j], hi[p, e, j] + off[p, e, j],
+                            squared[j])
+                if rr > w_:
+                    w_, e_, j_ = rr, e, j
+        if E * R:
+            wg[p], eg[p], jg[p] = w_, e_, j_
+        w_, e_, j_ = -np.inf, 0, 0
+        for d in range(D):
+            k = kd[d]
+            u = ud[d]
+            ad = max(a[p, k] + (a[p, k + 1] - a[p, k]) * u, 0.0)
+            bd = b[p, k]
+            flag = False
+            for j in range(R):
+                v = Ad[p, d, j] * ad + Bd[p, d, j] * bd + offd[p, d, j]
+                rr = _ratio(v, lod[p, d, j] + offd[p, d, j], hid[p, d, j] + offd[p, d, j],
+                            squared[j])
+                if rr > w_:
+                    w_, e_, j_ = rr, d, j
+                lim = _limit_size(lod[p, d, j], hid[p, d, j], offd[p, d, j])
+                v0 = v_s[2 * k, j]
+                v1 = v_s[2 * k + 1, j]
+                vm = v_s[2 * N + k, j]
+                quad = v0 * (1 - u) * (1 - 2 * u) + vm * 4 * u * (1 - u) + v1 * u * (2 * u - 1)
+                rem = abs(v - quad) / lim
+                near = abs(v) / lim + headroom * rem >= 1 - 1e-2
+                if rem > remainder_tol and near:
+                    flag = True
+            if flag:
+                coarse[p, k] = True
+        if D * R:
+            wd[p], ed[p], jd[p] = w_, e_, j_
     return wg, eg, jg, wd, ed, jd, coarse
 
 
@@ -340,11 +366,11 @@ def warm_up() -> None:
     first = np.zeros(1, np.bool_)
     ds = np.ones(1)
     out = hull_arrays(A[None], z[None], -A[None], A[None], z[None], first, ds)
-    scaled_rows(out[0], out[1][0], out[2][0], out[3][0], out[4][0], out[5], out[6][0],
-                out[7][0], out[8][0], 1.0)
+    scaled_rows(*out[:9], np.ones(1))
     interval = np.zeros(3, np.int64)
     alpha = np.array([1.0, 0.0, 0.5])
     kd = np.zeros(2, np.int64)
     ud = np.array([0.25, 0.75])
-    hull_check(A, z, -A, A, z, first, interval, alpha, A[:2], z[:2], -A[:2], A[:2], z[:2], kd,
-               ud, np.ones(2), np.zeros(1), 1e-3, 10.0)
+    A, z = A[None], z[None]
+    hull_check(A, z, -A, A, z, first, interval, alpha, A[:, :2], z[:, :2], -A[:, :2],
+               A[:, :2], z[:, :2], kd, ud, np.ones((1, 2)), np.zeros((1, 1)), 1e-3, 10.0)

@@ -34,14 +34,13 @@ import numpy as np
 from ..constraints.base import PATH_ONLY, PathData
 from ..model.path import cubic_derivatives
 from . import _hull
-from .certify import DENSE_U, GRID_TOL, N_DENSE, _values, coarse_intervals
+from .certify import DENSE_U, GRID_TOL, N_DENSE, hull_checks
 from .discretization import (
     distinct_points,
     hull_arrays,
     interval_points,
     layout,
     scheme_arrays,
-    scheme_points,
 )
 from .registry import REFINE_TOL
 from .scaling import scaled_arrays
@@ -224,7 +223,6 @@ def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
     options = _ipm.IpmOptions() if options is None else options
     B = paths.coeffs.shape[0]
     N = grid.n_intervals
-    kd, ud, _, _ = interval_points(grid, DENSE_U)
     sa, rows_s, rows_d = batch_scheme(robot, limits, paths, grid, BATCH_SCHEME, DENSE_U)
     sr = scaled_arrays(sa.interval, sa.P, sa.Q, sa.lo, sa.hi, sa.bound_interval, sa.bound_P,
                        sa.bound_Q, sa.bound_hi, sa.scale)
@@ -254,15 +252,8 @@ def solve_batch(robot, limits, paths: CubicBatch, grid, prescribed,
     solved &= np.isfinite(duration)
 
     # the certificate (certify.check): the scheme's points, then the dense ones
-    i_s, al_s, _, _ = scheme_points(grid, BATCH_SCHEME)
-    a_e = al_s * a[:, i_s] + (1 - al_s) * a[:, i_s + 1]
-    worst_grid = rows_s.ratios(a_e, bb[:, i_s]).max(axis=(1, 2))
-    v_scheme, _ = _values(rows_s, a_e, bb[:, i_s])
-    a_d = np.maximum(a[:, kd] + (a[:, kd + 1] - a[:, kd]) * ud, 0.0)
-    b_d = bb[:, kd]
-    v, lim = _values(rows_d, a_d, b_d)
-    worst_dense = rows_d.ratios(a_d, b_d).max(axis=(1, 2))
-    coarse = coarse_intervals(v_scheme, v, lim, kd, ud, N) & solved[:, None]
+    worst_grid, _, _, worst_dense, _, _, coarse = hull_checks(rows_s, rows_d, grid, a, bb)
+    coarse &= solved[:, None]
     if coarse.any():  # resample the coarse intervals at N_DENSE points
         pb, pk = np.nonzero(coarse)
         u = np.linspace(0.0, 1.0, N_DENSE)

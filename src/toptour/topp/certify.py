@@ -189,21 +189,52 @@ def _examine(disc, a, b, points, dense, dense_u):
     return grid_part, _dense(disc, a, b, v_scheme, dense_u)
 
 
-def _hull_check(disc, a, b):
-    """:func:`_examine` and the two ``_worst`` of a ``"hull"`` profile, compiled
-    (:func:`toptour.topp._hull.hull_check`) from the rows the discretization kept; only the
-    coarse intervals' resampling (rare) goes through numpy. Returns ``(worst_grid, name,
-    s, worst_dense, dense name, dense s, coarse intervals)``."""
-    grid = disc.grid
-    rows, dense = disc.scheme_rows, disc.dense_rows
-    interval, alpha, s_eval, _ = scheme_points(grid, "hull")
-    kd, ud, s_d, _ = interval_points(grid, DENSE_U)
+def hull_checks(rows, dense, grid, a, b):
+    """The checks of ``"hull"`` profiles at the scheme's points and at :data:`DENSE_U` of
+    every interval, for B programs on one grid: rows (B, 3N, R) at
+    :func:`~toptour.topp.discretization.scheme_points`, ``dense`` (B, 2N, R) at
+    :func:`~toptour.topp.discretization.interval_points`, ``a`` (B, N+1), ``b`` (B, N).
+
+    Returns ``(worst_grid, e_grid, j_grid, worst_dense, e_dense, j_dense, coarse)``, each (B,)
+    but ``coarse`` (B, N): per program the largest limit use, the point and column where it
+    is first reached, and the intervals to resample at :data:`N_DENSE` points
+    (:func:`coarse_intervals`). Compiled (:func:`toptour.topp._hull.hull_check`) where numba
+    is, else these numpy lines, the readable form (the tests hold the two equal)."""
+    interval, alpha, _, _ = scheme_points(grid, "hull")
+    kd, ud, _, _ = interval_points(grid, DENSE_U)
     a = np.ascontiguousarray(a, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
-    wg, eg, jg, wd, ed, jd, coarse = _hull.hull_check(
-        rows.A, rows.B, rows.lo, rows.hi, rows.offset, rows.squared, interval, alpha,
-        dense.A, dense.B, dense.lo, dense.hi, dense.offset, kd, ud, a, b, REMAINDER_TOL,
-        HEADROOM_FACTOR)
+    if _hull.HAVE_NUMBA:
+        return _hull.hull_check(rows.A, rows.B, rows.lo, rows.hi, rows.offset, rows.squared,
+                                interval, alpha, dense.A, dense.B, dense.lo, dense.hi,
+                                dense.offset, kd, ud, a, b, REMAINDER_TOL, HEADROOM_FACTOR)
+    N = grid.n_intervals
+    a_e = alpha * a[:, interval] + (1 - alpha) * a[:, interval + 1]
+    v_s, _ = _values(rows, a_e, b[:, interval])
+    a_d = np.maximum(a[:, kd] + (a[:, kd + 1] - a[:, kd]) * ud, 0.0)
+    v, lim = _values(dense, a_d, b[:, kd])
+    out = []
+    for r in (rows.ratios(a_e, b[:, interval]), dense.ratios(a_d, b[:, kd])):
+        B, E, R = r.shape
+        if E * R == 0:
+            out += [np.zeros(B), np.zeros(B, int), np.zeros(B, int)]
+            continue
+        i = r.reshape(B, -1).argmax(axis=1)
+        out += [r.reshape(B, -1)[np.arange(B), i], i // R, i % R]
+    return (*out, coarse_intervals(v_s, v, lim, kd, ud, N))
+
+
+def _hull_check(disc, a, b):
+    """:func:`_examine` and the two ``_worst`` of a ``"hull"`` profile, from the rows the
+    discretization kept (:func:`hull_checks`); the coarse intervals' resampling goes through
+    :meth:`TimingProblem.rows_at`. Returns ``(worst_grid, name, s, worst_dense, dense name,
+    dense s, coarse intervals)``."""
+    grid = disc.grid
+    rows, dense = disc.scheme_rows, disc.dense_rows
+    _, _, s_eval, _ = scheme_points(grid, "hull")
+    _, _, s_d, _ = interval_points(grid, DENSE_U)
+    wg, eg, jg, wd, ed, jd, coarse = (x[0] for x in hull_checks(
+        rows.batched(1), dense.batched(1), grid, np.asarray(a)[None], np.asarray(b)[None]))
     names = rows.names
     out_d = [float(wd), names[jd] if names else "", float(s_d[ed]) if s_d.size else 0.0]
     n_coarse = int(coarse.sum())
@@ -229,7 +260,7 @@ def check(disc, a, b, *, points=None, dense_u=DENSE_U, dense: bool | None = None
     """
     if (points is None and dense in (None, True) and disc.scheme == "hull"
             and disc.dense_rows is not None and disc.scheme_rows is not None
-            and _hull.HAVE_NUMBA and np.array_equal(dense_u, DENSE_U)):
+            and _hull.HAVE_NUMBA and np.array_equal(dense_u, DENSE_U)):  # the compiled checks
         worst_grid, name, s_w, worst_dense, name_d, s_d, n_coarse = _hull_check(disc, a, b)
     else:
         (rows, r_grid, s_eval), found = _examine(disc, a, b, points, dense, dense_u)
@@ -278,4 +309,4 @@ def dense_rows(disc, a, b, dense_u=DENSE_U, threshold: float = 1e-4):
 
 
 __all__ = ["Certificate", "DENSE_TOL", "DENSE_U", "GRID_TOL", "N_DENSE", "check", "dense_rows",
-           "dense_samples"]
+           "dense_samples", "hull_checks"]

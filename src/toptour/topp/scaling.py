@@ -108,11 +108,6 @@ def row_weight(P, Q, bound):
 def scaled_rows(disc, sigma: float | None = None) -> ScaledRows:
     """The rows with finite bounds, scaled by sigma and normalized, as ``... <= rhs``."""
     sigma = disc.scale if sigma is None else float(sigma)
-    if _hull.HAVE_NUMBA:  # the same arithmetic, compiled (one program: no batch axes)
-        k, p, q, rhs, w, src = _hull.scaled_rows(
-            disc.interval, disc.P, disc.Q, disc.lo, disc.hi, disc.bound_interval,
-            disc.bound_P, disc.bound_Q, disc.bound_hi, float(sigma))
-        return ScaledRows(k=k, p=p, q=q, rhs=rhs, sigma=float(sigma), weight=w, source=src)
     return scaled_arrays(disc.interval, disc.P, disc.Q, disc.lo, disc.hi, disc.bound_interval,
                          disc.bound_P, disc.bound_Q, disc.bound_hi, sigma)
 
@@ -120,10 +115,22 @@ def scaled_rows(disc, sigma: float | None = None) -> ScaledRows:
 def scaled_arrays(interval, P, Q, lo, hi, bound_interval, bound_P, bound_Q, bound_hi,
                   sigma) -> ScaledRows:
     """:func:`scaled_rows` of a discretization's arrays: ``P, Q, lo, hi`` (..., E, R), the
-    bounds (..., E1), ``sigma`` a float or (...,) for a batch of programs with the same
-    structure; the result's ``p, q, rhs, weight`` are then (..., L), ``k`` and ``source``
-    (L,)."""
+    bounds (..., E1), ``sigma`` a float or (B,) for a batch of programs with the same
+    structure; the result's ``p, q, rhs, weight`` are then (B, L), ``k`` and ``source``
+    (L,). Compiled (:func:`toptour.topp._hull.scaled_rows`) where numba is, else the numpy
+    lines below, the readable form (the tests hold the two equal bit for bit)."""
     sig = np.asarray(sigma, dtype=float)
+    if _hull.HAVE_NUMBA and P.ndim in (2, 3):
+        one = P.ndim == 2
+        c = (lambda x: np.ascontiguousarray(x)[None]) if one else np.ascontiguousarray
+        k, p, q, rhs, w, src = _hull.scaled_rows(
+            np.ascontiguousarray(interval), c(P), c(Q), c(lo), c(hi),
+            np.ascontiguousarray(bound_interval), c(bound_P), c(bound_Q), c(bound_hi),
+            np.ascontiguousarray(sig.reshape(-1)))
+        if one:
+            p, q, rhs, w = p[0], q[0], rhs[0], w[0]
+        return ScaledRows(k=k, p=p, q=q, rhs=rhs, sigma=float(sig) if one else sig,
+                          weight=w, source=src)
     P = P * sig[..., None, None]
     Q = Q * sig[..., None, None]
     *lead, E, R = P.shape
