@@ -206,16 +206,15 @@ def rowset_arrays(family: str, order: int, names, A, B, lo, hi, offset=None,
     hi = np.broadcast_to(np.asarray(hi, dtype=float), shape)
     keep = ~(np.isinf(lo).all(axis=0) & np.isinf(hi).all(axis=0))
     B = np.broadcast_to(np.asarray(B, dtype=float), shape)
-    off = np.zeros(shape) if offset is None else np.broadcast_to(
-        np.asarray(offset, dtype=float), shape)
+    off = np.broadcast_to(0.0 if offset is None else np.asarray(offset, dtype=float), shape)
     if not keep.all():
         A, B, lo, hi, off = (x[:, keep] for x in (A, B, lo, hi, off))
         names = [nm for nm, k in zip(names, keep, strict=True) if k]
     R = len(names)
-    return RowSet(A=A, B=np.ascontiguousarray(B), lo=np.ascontiguousarray(lo),
-                  hi=np.ascontiguousarray(hi), offset=np.ascontiguousarray(off),
-                  squared=np.full(R, squared), names=tuple(names), families=(family,) * R,
-                  orders=np.full(R, order))
+    # broadcast (read-only) views: Limits.rows concatenates the constraints' rows into new
+    # arrays anyway
+    return RowSet(A=A, B=B, lo=lo, hi=hi, offset=off, squared=np.full(R, squared),
+                  names=tuple(names), families=(family,) * R, orders=np.full(R, order))
 
 
 def rowset(family: str, order: int, E: int, names, A, B, lo, hi, offset=None,
