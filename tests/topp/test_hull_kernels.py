@@ -107,15 +107,20 @@ def test_hull_arrays_on_random_rows(R, n_first):
     assert_same_arrays(D.hull_arrays(rows, grid), ref)
 
 
-def test_hull_arrays_with_a_batch_axis():
-    """Several programs at once (toptour.topp.batch) equal scheme_arrays' batched form."""
-    rng = np.random.default_rng(7)
+def _random_batch(seed, B):
+    """A grid and ``B`` programs' random rows on it, arrays (B, 3N, R)."""
+    rng = np.random.default_rng(seed)
     grid = make_grid(np.array([0.0, 0.5, 1.0]), 12)
     first = np.array([False, True, False, True, False])
-    parts = [_random_rows(rng, 3 * grid.n_intervals, first.size, first) for _ in range(4)]
+    parts = [_random_rows(rng, 3 * grid.n_intervals, first.size, first) for _ in range(B)]
     stack = {f: np.stack([getattr(r, f) for r in parts]) for f in ("A", "B", "lo", "hi",
                                                                    "offset")}
-    rows = dataclasses.replace(parts[0], **stack)
+    return grid, dataclasses.replace(parts[0], **stack)
+
+
+def test_hull_arrays_with_a_batch_axis():
+    """Several programs at once (toptour.topp.batch) equal scheme_arrays' batched form."""
+    grid, rows = _random_batch(7, 4)
     interval, alpha, _, _ = D.layout(grid, "hull")
     ref = D.scheme_arrays(rows, grid, "hull", interval, alpha)
     got = D.hull_arrays(rows, grid)
@@ -149,13 +154,8 @@ def test_scaled_rows_equal_scaled_arrays(name, monkeypatch):
 
 
 def test_scaled_arrays_with_a_batch_axis(monkeypatch):
-    rng = np.random.default_rng(8)
-    grid = make_grid(np.array([0.0, 0.5, 1.0]), 12)
-    first = np.array([False, True, False, True, False])
-    parts = [_random_rows(rng, 3 * grid.n_intervals, first.size, first) for _ in range(3)]
-    stack = {f: np.stack([getattr(r, f) for r in parts]) for f in ("A", "B", "lo", "hi",
-                                                                   "offset")}
-    sa = D.hull_arrays(dataclasses.replace(parts[0], **stack), grid)
+    grid, rows = _random_batch(8, 3)
+    sa = D.hull_arrays(rows, grid)
     args = (sa.interval, sa.P, sa.Q, sa.lo, sa.hi, sa.bound_interval, sa.bound_P, sa.bound_Q,
             sa.bound_hi, sa.scale)
     got = scaling.scaled_arrays(*args)

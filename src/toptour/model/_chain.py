@@ -103,6 +103,17 @@ def _chain_frames(q, k, idx_v, revolute, axis, place_R, place_p, tool_p, R, Rn, 
     return t0, t1, t2
 
 
+@njit(cache=True, inline="always")
+def _linear_column(revolute, w, pj, i, t0, t1, t2):
+    """Joint ``i``'s column of the tool point's linear Jacobian: ``w x (tool - origin)`` for a
+    revolute joint, ``w`` for a prismatic one (base frame, from :func:`_chain_frames`)."""
+    if revolute[i]:
+        d0, d1, d2 = t0 - pj[i, 0], t1 - pj[i, 1], t2 - pj[i, 2]
+        return (w[i, 1] * d2 - w[i, 2] * d1, w[i, 2] * d0 - w[i, 0] * d2,
+                w[i, 0] * d1 - w[i, 1] * d0)
+    return w[i, 0], w[i, 1], w[i, 2]
+
+
 @njit(cache=True)
 def chain_jacobian(q, idx_v, revolute, axis, place_R, place_p, tool_p, n, J):
     """Fill ``J`` (K, 6, n) with the tool Jacobian of a serial chain at configurations ``q``.
@@ -124,18 +135,12 @@ def chain_jacobian(q, idx_v, revolute, axis, place_R, place_p, tool_p, n, J):
                                    Rn, G, p, w, pj)
         for i in range(m):
             col = idx_v[i]
+            J[k, 0, col], J[k, 1, col], J[k, 2, col] = _linear_column(revolute, w, pj, i, t0,
+                                                                      t1, t2)
             if revolute[i]:
-                d0, d1, d2 = t0 - pj[i, 0], t1 - pj[i, 1], t2 - pj[i, 2]
-                J[k, 0, col] = w[i, 1] * d2 - w[i, 2] * d1
-                J[k, 1, col] = w[i, 2] * d0 - w[i, 0] * d2
-                J[k, 2, col] = w[i, 0] * d1 - w[i, 1] * d0
                 J[k, 3, col] = w[i, 0]
                 J[k, 4, col] = w[i, 1]
                 J[k, 5, col] = w[i, 2]
-            else:
-                J[k, 0, col] = w[i, 0]
-                J[k, 1, col] = w[i, 1]
-                J[k, 2, col] = w[i, 2]
 
 
 @njit(cache=True)
@@ -154,15 +159,10 @@ def chain_tool_velocity(q, qd, idx_v, revolute, axis, place_R, place_p, tool_p, 
         v0 = v1 = v2 = 0.0
         for i in range(m):
             x = qd[k, idx_v[i]]
-            if revolute[i]:
-                d0, d1, d2 = t0 - pj[i, 0], t1 - pj[i, 1], t2 - pj[i, 2]
-                v0 += (w[i, 1] * d2 - w[i, 2] * d1) * x
-                v1 += (w[i, 2] * d0 - w[i, 0] * d2) * x
-                v2 += (w[i, 0] * d1 - w[i, 1] * d0) * x
-            else:
-                v0 += w[i, 0] * x
-                v1 += w[i, 1] * x
-                v2 += w[i, 2] * x
+            j0, j1, j2 = _linear_column(revolute, w, pj, i, t0, t1, t2)
+            v0 += j0 * x
+            v1 += j1 * x
+            v2 += j2 * x
         v[k, 0] = v0
         v[k, 1] = v1
         v[k, 2] = v2
@@ -180,6 +180,15 @@ def _to_child(R, p, i, ml, ma):
     for a in range(3):
         ml[i + 1, a] = R[i, 0, a] * x0 + R[i, 1, a] * x1 + R[i, 2, a] * x2
         ma[i + 1, a] = R[i, 0, a] * a0 + R[i, 1, a] * a1 + R[i, 2, a] * a2
+
+
+@njit(cache=True, inline="always")
+def _add_cross(dst, src, j, w0, w1, w2):
+    """``dst[j] += src[j] x w``."""
+    s0, s1, s2 = src[j, 0], src[j, 1], src[j, 2]
+    dst[j, 0] += s1 * w2 - s2 * w1
+    dst[j, 1] += s2 * w0 - s0 * w2
+    dst[j, 2] += s0 * w1 - s1 * w0
 
 
 @njit(cache=True, inline="always")
@@ -274,37 +283,25 @@ def chain_path_dynamics(q, dq, ddq, revolute, axis, place_R, place_p, mass, com,
             j = i + 1
             qd, qdd = dq[k, i], ddq[k, i]
             w0, w1, w2 = ux * qd, uy * qd, uz * qd
+            # v += S qd; a += S qdd + v x (S qd), S = (0, u) revolute, (u, 0) prismatic
             if revolute[i]:
-                # S = (0, u): v += S qd; a += S qdd + v x (S qd)
-                v_a[j, 0] += w0
-                v_a[j, 1] += w1
-                v_a[j, 2] += w2
-                am_a[j, 0] += ux * qd
-                am_a[j, 1] += uy * qd
-                am_a[j, 2] += uz * qd
-                ac_a[j, 0] += ux * qdd
-                ac_a[j, 1] += uy * qdd
-                ac_a[j, 2] += uz * qdd
-                ac_l[j, 0] += v_l[j, 1] * w2 - v_l[j, 2] * w1
-                ac_l[j, 1] += v_l[j, 2] * w0 - v_l[j, 0] * w2
-                ac_l[j, 2] += v_l[j, 0] * w1 - v_l[j, 1] * w0
-                ac_a[j, 0] += v_a[j, 1] * w2 - v_a[j, 2] * w1
-                ac_a[j, 1] += v_a[j, 2] * w0 - v_a[j, 0] * w2
-                ac_a[j, 2] += v_a[j, 0] * w1 - v_a[j, 1] * w0
+                tv, tm, tc = v_a, am_a, ac_a
             else:
-                # S = (u, 0)
-                v_l[j, 0] += w0
-                v_l[j, 1] += w1
-                v_l[j, 2] += w2
-                am_l[j, 0] += ux * qd
-                am_l[j, 1] += uy * qd
-                am_l[j, 2] += uz * qd
-                ac_l[j, 0] += ux * qdd
-                ac_l[j, 1] += uy * qdd
-                ac_l[j, 2] += uz * qdd
-                ac_l[j, 0] += v_a[j, 1] * w2 - v_a[j, 2] * w1
-                ac_l[j, 1] += v_a[j, 2] * w0 - v_a[j, 0] * w2
-                ac_l[j, 2] += v_a[j, 0] * w1 - v_a[j, 1] * w0
+                tv, tm, tc = v_l, am_l, ac_l
+            tv[j, 0] += w0
+            tv[j, 1] += w1
+            tv[j, 2] += w2
+            tm[j, 0] += ux * qd
+            tm[j, 1] += uy * qd
+            tm[j, 2] += uz * qd
+            tc[j, 0] += ux * qdd
+            tc[j, 1] += uy * qdd
+            tc[j, 2] += uz * qdd
+            if revolute[i]:  # (v_l, v_a) x (0, w) = (v_l x w, v_a x w)
+                _add_cross(ac_l, v_l, j, w0, w1, w2)
+                _add_cross(ac_a, v_a, j, w0, w1, w2)
+            else:  # (v_l, v_a) x (w, 0) = (v_a x w, 0)
+                _add_cross(ac_l, v_a, j, w0, w1, w2)
             _inertia_times(mass, com, inertia, i, ag_l, ag_a, fg_l, fg_a)
             _inertia_times(mass, com, inertia, i, am_l, am_a, fm_l, fm_a)
             _inertia_times(mass, com, inertia, i, ac_l, ac_a, fc_l, fc_a)

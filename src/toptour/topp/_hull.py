@@ -53,6 +53,20 @@ def _typical_a(A, B, lo, hi, b):
     return sigma if (np.isfinite(sigma) and sigma > 0) else 1.0
 
 
+@njit(cache=True, inline="always")
+def _interval_pairs(A, B, b, el, er, em, j, inv):
+    """Column ``j``'s ``(P, Q)`` (``discretization.pairs``) at an interval's left end (alpha
+    1), right end (0) and, as the Bernstein middle coefficient, its midpoint (1/2): ``(pl,
+    ql, pr, qr, ph, qh)``."""
+    pl = 1.0 * A[b, el, j] - B[b, el, j] * inv
+    ql = (1 - 1.0) * A[b, el, j] + B[b, el, j] * inv
+    pr = 0.0 * A[b, er, j] - B[b, er, j] * inv
+    qr = (1 - 0.0) * A[b, er, j] + B[b, er, j] * inv
+    pm = 0.5 * A[b, em, j] - B[b, em, j] * inv
+    qm = (1 - 0.5) * A[b, em, j] + B[b, em, j] * inv
+    return pl, ql, pr, qr, 2 * pm - 0.5 * (pl + pr), 2 * qm - 0.5 * (ql + qr)
+
+
 @njit(cache=True)
 def hull_arrays(A, B, lo, hi, off, first, ds):
     """The ``"hull"`` scheme's rows of ``Bt`` programs on one grid.
@@ -118,18 +132,8 @@ def hull_arrays(A, B, lo, hi, off, first, ds):
             el, er, em = 2 * k, 2 * k + 1, E + k
             for i in range(R2):
                 j = sec[i]
-                pl = 1.0 * A[b, el, j] - B[b, el, j] * inv
-                ql = (1 - 1.0) * A[b, el, j] + B[b, el, j] * inv
-                pr = 0.0 * A[b, er, j] - B[b, er, j] * inv
-                qr = (1 - 0.0) * A[b, er, j] + B[b, er, j] * inv
-                pm = 0.5 * A[b, em, j] - B[b, em, j] * inv
-                qm = (1 - 0.5) * A[b, em, j] + B[b, em, j] * inv
-                P[b, el, i] = pl
-                Q[b, el, i] = ql
-                P[b, er, i] = pr
-                Q[b, er, i] = qr
-                P[b, 2 * N + k, i] = 2 * pm - 0.5 * (pl + pr)
-                Q[b, 2 * N + k, i] = 2 * qm - 0.5 * (ql + qr)
+                (P[b, el, i], Q[b, el, i], P[b, er, i], Q[b, er, i], P[b, 2 * N + k, i],
+                 Q[b, 2 * N + k, i]) = _interval_pairs(A, B, b, el, er, em, j, inv)
                 lo2[b, el, i] = lo[b, el, j]
                 lo2[b, er, i] = lo[b, er, j]
                 hi2[b, el, i] = hi[b, el, j]
@@ -165,15 +169,8 @@ def hull_arrays(A, B, lo, hi, off, first, ds):
             for k in range(N):
                 inv = inv2ds[k]
                 el, er, em = 2 * k, 2 * k + 1, E + k
-                pl = 1.0 * A[b, el, j] - B[b, el, j] * inv
-                ql = (1 - 1.0) * A[b, el, j] + B[b, el, j] * inv
-                pr = 0.0 * A[b, er, j] - B[b, er, j] * inv
-                qr = (1 - 0.0) * A[b, er, j] + B[b, er, j] * inv
-                pm = 0.5 * A[b, em, j] - B[b, em, j] * inv
-                qm = (1 - 0.5) * A[b, em, j] + B[b, em, j] * inv
                 r = N + 1 + i * N + k
-                bP[b, r] = 2 * pm - 0.5 * (pl + pr)
-                bQ[b, r] = 2 * qm - 0.5 * (ql + qr)
+                bP[b, r], bQ[b, r] = _interval_pairs(A, B, b, el, er, em, j, inv)[4:]
                 bhi[b, r] = min(min(min(hi[b, el, j], hi[b, er, j]), hi[b, em, j]), NO_BOUND)
     return interval, P, Q, lo2, hi2, bi, bP, bQ, bhi, scale
 
