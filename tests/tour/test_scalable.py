@@ -371,6 +371,65 @@ def test_scalable_rest_to_rest_improves_on_its_start_and_reports_a_bound():
     assert "cached_duration_mismatch" not in sc.extra
 
 
+def test_time_surrogate_is_the_straight_rest_to_rest_time():
+    """``rest_leg_times``: for a double integrator (torque = acceleration box, speed limits)
+    the straight rest-to-rest move's exact time, bang-bang or trapezoidal; for the planar
+    arm (gravity, configuration-dependent inertia) an estimate near the timed straight
+    move."""
+    from conftest import DoubleIntegrator
+
+    from toptour.model.path import PiecewiseCubicPath
+    from toptour.topp.registry import solve
+    from toptour.topp.timing import TimingProblem
+    from toptour.tour import NodeSet
+    from toptour.tour.searchers.surrogate import rest_leg_times
+
+    rng = np.random.default_rng(11)
+    pts = rng.uniform(-1, 1, (6, 2))
+    tau, vel, tool = np.array([0.6, 0.9]), np.array([0.8, 1.1]), 1.0
+    prob = toptour.TraversalProblem(DoubleIntegrator(2), pts, torque_limit=tau,
+                                    velocity_limit=vel, tool_speed_limit=tool)
+    D = rest_leg_times(prob, NodeSet.of(prob))
+    assert np.all(np.diag(D) == 0) and np.array_equal(D, D.T)
+    kinds = set()
+    for x, y in itertools.combinations(range(6), 2):
+        d = np.abs(pts[y] - pts[x])
+        u = np.min(tau / d)  # path acceleration (s from 0 to 1)
+        cap = min(np.min(vel / d), tool / np.linalg.norm(d))  # path speed
+        t = 2 / np.sqrt(u) if np.sqrt(u) <= cap else 1 / cap + cap / u
+        kinds.add(bool(np.sqrt(u) <= cap))
+        assert D[x, y] == pytest.approx(t, rel=1e-9)
+    assert kinds == {True, False}  # both profiles occur
+
+    prob = random_planar_example(12, seed=3)
+    nodes = NodeSet.of(prob)
+    D = rest_leg_times(prob, nodes)
+    for x, y in [(0, 1), (2, 7), (3, 11), (4, 5), (8, 9)]:
+        q0, q1 = nodes.q[x], nodes.q[y]
+        coeffs = np.zeros((1, 4, 2))
+        coeffs[0, 0], coeffs[0, 1] = q0, q1 - q0
+        line = PiecewiseCubicPath(knots=np.array([0.0, 1.0]), points=np.array([q0, q1]),
+                                  coeffs=coeffs)
+        T = solve(TimingProblem(path=line, robot=prob.robot, limits=prob.limits),
+                  n_grid=100).duration
+        assert 0.9 * T < D[x, y] < 1.6 * T
+
+
+def test_scalable_auto_start_takes_the_faster_surrogate_tour():
+    prob = random_planar_example(14, seed=12)
+    sc = toptour.search(prob, method="scalable", intervals_per_segment=K, workers=1,
+                        kicks=False, bound=False)
+    cand = sc.extra["start_candidates"]
+    assert set(cand) == {"time", "joint"} and all(np.isfinite(v) for v in cand.values())
+    best = min(cand, key=cand.get)
+    assert sc.extra["surrogate"] == best
+    assert sc.history[0]["best"] == pytest.approx(cand[best], rel=1e-9)
+    given = toptour.search(prob, method="scalable", intervals_per_segment=K, workers=1,
+                           kicks=False, bound=False, surrogate="joint")
+    assert "start_candidates" not in given.extra and given.extra["surrogate"] == "joint"
+    assert given.history[0]["best"] == pytest.approx(cand["joint"], rel=1e-9)
+
+
 def test_auto_picks_by_size():
     small = toptour.search(random_planar_example(5, seed=8), method="auto",
                            intervals_per_segment=K, workers=1)

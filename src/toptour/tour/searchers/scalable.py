@@ -2,7 +2,9 @@
 neighbour lists, don't-look bits and incremental move values; ``auto`` picks by size.
 
 1. **Start**: an open-path TSP on a pairwise surrogate (LKH through elkai, as the
-   ``surrogate`` searcher; joint-space distance by default), or a given order.
+   ``surrogate`` searcher), or a given order. By default (``surrogate="auto"``) the tours
+   on estimated leg times (``"time"``: rest-to-rest straight moves under the limits) and on
+   joint distance are each solved once and the faster one starts.
 2. **Local search** (Or-opt style, Bentley's don't-look bits): points are taken from a queue;
    for point ``a`` and each of its ``neighbours`` nearest points ``b`` (joint distance), the
    moves that make ``a`` and ``b`` adjacent: two segment reversals (2-opt) and the moves of a
@@ -38,6 +40,8 @@ from .base import BudgetOptions, Outcome, Searcher, register
 
 #: a move must improve T by this relative amount to be taken
 IMPROVE_RTOL = 1e-7
+#: the pairwise costs a start can be built on; ``"auto"`` tries the first two
+START_COSTS = ("time", "joint", "tool")
 
 
 @dataclass(frozen=True)
@@ -48,8 +52,9 @@ class ScalableOptions(BudgetOptions):
     ----------
     start, start_configs : optional
         A start order (and configurations per point); default the surrogate's tour.
-    surrogate : {"joint", "tool"}
-        Pairwise cost of the LKH start.
+    surrogate : {"auto", "time", "joint", "tool"}
+        Pairwise cost of the LKH start; ``"auto"``: the faster (one full solve each) of the
+        ``"time"`` and ``"joint"`` tours.
     neighbours : int
         Nearest points (joint distance) each point's moves connect it to.
     blocks : int
@@ -78,7 +83,7 @@ class ScalableOptions(BudgetOptions):
 
     start: object = None
     start_configs: object = None
-    surrogate: str = "joint"
+    surrogate: str = "auto"
     neighbours: int = 5
     blocks: int = 3
     points_per_batch: int = 2
@@ -90,7 +95,7 @@ class ScalableOptions(BudgetOptions):
 
     def __post_init__(self):
         super().__post_init__()
-        as_choice("surrogate", self.surrogate, ("joint", "tool"))
+        as_choice("surrogate", self.surrogate, ("auto",) + START_COSTS)
         as_choice("window_solver", self.window_solver, ("reach", "inner"))
         as_int("neighbours", self.neighbours, minimum=1)
         as_int("blocks", self.blocks, minimum=0)
@@ -278,12 +283,32 @@ def kick(tour: tuple, rng: np.random.Generator, span: int = 8) -> tuple:
     return tour[:a] + tour[b:c] + tour[a:b] + tour[c:]
 
 
-def run_scalable(ctx, options: ScalableOptions) -> Outcome:
+def scalable_start(ctx, options) -> tuple[tuple, dict]:
+    """The start: the given order, the surrogate's tour, or with ``surrogate="auto"`` the
+    faster of the ``"time"`` and ``"joint"`` tours (each solved once; the first on a tie,
+    e.g. when neither is feasible)."""
+    from dataclasses import replace
+
     from .local import start_tour
 
+    if options.start is not None or options.surrogate != "auto":
+        return start_tour(ctx, options)
+    best = None
+    tried = {}
+    for kind in START_COSTS[:2]:
+        tour, info = start_tour(ctx, replace(options, surrogate=kind))
+        T = float(ctx.evaluator.evaluate([tour])[0])
+        tried[kind] = T
+        if best is None or T < best[2]:
+            best = (tour, info, T)
+    tour, info, _ = best
+    return tour, {**info, "start_candidates": tried}
+
+
+def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     ev, budget, progress = ctx.evaluator, ctx.budget, ctx.progress
     t0 = time.perf_counter()
-    start, info = start_tour(ctx, options)
+    start, info = scalable_start(ctx, options)
     t_start = time.perf_counter() - t0
     inc = Incremental(ev, margin=options.margin, window_solver=options.window_solver)
     cur_T = inc.set_current(start)

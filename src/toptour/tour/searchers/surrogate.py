@@ -6,6 +6,13 @@ Costs between nodes (points, or (point, configuration) pairs):
     Euclidean joint-space distance (rad).
 ``"tool"``
     Cartesian distance of the tool positions (m).
+``"time"``
+    An estimate of each leg's time (s): the rest-to-rest minimum time of the straight
+    joint-space move between the two nodes (:func:`rest_leg_times`: bang-bang, or
+    trapezoidal under speed limits, with the acceleration the problem's limits allow at rest
+    at a few points along the line). Unlike joint distance it weighs each joint by what moving
+    it costs (inertia, gravity load, torque, speed and acceleration limits), and it grows
+    like the square root of the distance, as short rest-to-rest moves do.
 ``"segment"``
     A per-leg lower bound on time (s): the least time of the segment between the two nodes
     over every choice of the neighbours that fix its tangents, from the segment programs of
@@ -30,7 +37,7 @@ from ...errors import ProblemError
 from ..moves import moves
 from .base import BudgetOptions, Outcome, Searcher, register
 
-COSTS = ("joint", "tool", "segment")
+COSTS = ("joint", "tool", "time", "segment")
 #: the "segment" surrogate solves every 4-tuple of nodes: refused above this many
 MAX_SEGMENT_TUPLES = 2e6
 #: finite costs are scaled to integers up to this for LKH
@@ -48,6 +55,11 @@ def cost_matrix(evaluator, kind: str = "joint", progress=None,
     elif kind == "tool":
         p = problem.robot.forward_kinematics(nodes.q)
         D = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
+    elif kind == "time":
+        D = rest_leg_times(problem, nodes)
+        if D is None:
+            info["surrogate"] = "joint (no first- or second-order limits to time legs by)"
+            return cost_matrix(evaluator, "joint")
     elif kind == "segment":
         from ..exact import build_tables, check_exact
 
@@ -71,6 +83,73 @@ def cost_matrix(evaluator, kind: str = "joint", progress=None,
     same = nodes.point[:, None] == nodes.point[None, :]
     D[same] = np.inf
     return D, info
+
+
+#: points along a leg (fractions of it) where the limits are read by :func:`rest_leg_times`
+LEG_SAMPLES = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: :func:`rest_leg_times` evaluates the limits at this many points at a time
+_LEG_CHUNK = 200_000
+
+
+def rest_leg_times(problem, nodes, samples=LEG_SAMPLES) -> np.ndarray | None:
+    """Estimated time (s) of each leg between two nodes, (M, M) (0 on the diagonal): the
+    straight joint-space move ``q(s) = q_x + s (q_y - q_x)``, ``s`` from 0 to 1, from rest to
+    rest, with the path acceleration ``b = sddot`` bounded by the problem's first- and
+    second-order limits read at ``a = sdot^2 = 0`` (no velocity-dependent terms) and the
+    path speed bounded by its first-order limits, each the least over ``samples`` along the
+    line: ``sqrt(2 (1/b_acc + 1/b_dec))`` (bang-bang), or the trapezoidal time where the speed
+    bound is reached. An estimate for ordering, not a bound: the path is not straight, and it
+    need not stop at the points. None when the problem has no such limits."""
+    from ...constraints.base import PathData
+    from ...topp.batch import CubicBatch
+
+    limits = problem.limits
+    if not limits.timing_constraints:
+        return None
+    q = np.asarray(nodes.q, dtype=float)
+    M, n = q.shape
+    i, j = np.triu_indices(M, 1)
+    P = i.size
+    s = np.asarray(samples, dtype=float)
+    K = s.size
+    acc, dec, cap = np.full(P, np.inf), np.full(P, np.inf), np.full(P, np.inf)
+    step = max(1, _LEG_CHUNK // K)
+    for c0 in range(0, P, step):
+        sl = slice(c0, min(P, c0 + step))
+        B = sl.stop - sl.start
+        coeffs = np.zeros((B, 1, 4, n))
+        coeffs[:, 0, 0] = q[i[sl]]
+        coeffs[:, 0, 1] = q[j[sl]] - q[i[sl]]
+        rows = limits.rows(PathData(CubicBatch(coeffs, np.array([0.0, 1.0])), problem.robot,
+                                    np.tile(s, B), np.repeat(np.arange(B), K)))
+        if not rows.n_rows:
+            return None
+        A, Bc = rows.A.reshape(B, K, -1), rows.B.reshape(B, K, -1)
+        lo, hi = rows.lo.reshape(B, K, -1), rows.hi.reshape(B, K, -1)
+        first = (rows.orders == 1)[None, None, :] | (Bc == 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # b > 0 (accelerating): B b <= hi where B > 0, B b >= lo where B < 0
+            up = np.where(Bc > 0, hi / Bc, np.where(Bc < 0, lo / Bc, np.inf))
+            down = np.where(Bc > 0, -lo / Bc, np.where(Bc < 0, -hi / Bc, np.inf))
+            vmax = np.where(first & (A > 0), hi / A, np.inf)
+        up, down = np.where(first, np.inf, up), np.where(first, np.inf, down)
+        acc[sl] = np.nanmin(up, axis=(1, 2))
+        dec[sl] = np.nanmin(down, axis=(1, 2))
+        cap[sl] = np.nanmin(vmax, axis=(1, 2))
+    tiny = 1e-12
+    acc, dec, cap = np.maximum(acc, tiny), np.maximum(dec, tiny), np.maximum(cap, tiny)
+    inv = 1.0 / acc + 1.0 / dec  # 0 without second-order limits
+    with np.errstate(divide="ignore", invalid="ignore"):
+        peak2 = np.where(inv > 0, 2.0 / inv, np.inf)  # sdot^2 at the bang-bang switch
+        v = np.sqrt(cap)
+        t = np.where(peak2 <= cap, np.sqrt(2.0 * inv), 1.0 / v + 0.5 * v * inv)
+    t = np.where(np.isfinite(t), t, np.inf)
+    if not np.isfinite(t).any():
+        return None
+    D = np.zeros((M, M))
+    D[i, j] = t
+    D[j, i] = t
+    return D
 
 
 def path_cost(D: np.ndarray, seq) -> float:
