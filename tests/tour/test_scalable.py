@@ -164,6 +164,14 @@ def test_incremental_rest_to_rest_is_an_upper_bound(solver):
         f2 = ev.evaluate(more)
         ok = np.isfinite(v2)
         assert ok.any() and np.all(f2[ok] <= v2[ok] * (1 + 1e-6))
+        # wider windows (a margin given per call): still upper bounds, and feasible
+        # wherever the narrower ones are (their profile extended by the current one is
+        # feasible for the wider window)
+        narrow, wide = inc.values(more, margin=0), inc.values(more, margin=3)
+        assert np.all(np.isfinite(wide)[np.isfinite(narrow)])
+        assert np.isfinite(wide).sum() > np.isfinite(narrow).sum()
+        ok = np.isfinite(wide)
+        assert np.all(f2[ok] <= wide[ok] * (1 + 1e-6))
 
 
 def test_reach_windows_bound_the_inner_optimum():
@@ -445,6 +453,8 @@ def test_scalable_options_are_validated():
         toptour.search(prob, method="scalable", window_solver="fast", workers=1)
     with pytest.raises(ProblemError, match="points_per_batch"):
         toptour.search(prob, method="scalable", points_per_batch=0, workers=1)
+    with pytest.raises(ProblemError, match="kick_margin"):
+        toptour.search(prob, method="scalable", kick_margin=-1, workers=1)
     with pytest.raises(ProblemError, match="pop_size: not an option of method 'scalable'"):
         toptour.search(prob, method="scalable", pop_size=8, workers=1)
 

@@ -621,10 +621,11 @@ class Incremental:
         source[:, -1] = n - 2
         return kept, source
 
-    def values(self, tours) -> np.ndarray:
+    def values(self, tours, margin: int | None = None) -> np.ndarray:
         """T (s) of each tour: exact (segments mode, full mode) or an upper bound (window
-        mode; inf when a window is infeasible with the current knot speeds). Segments mode:
-        infeasible segments count :data:`PENALTY` each (see :meth:`true_value`)."""
+        mode, with ``margin`` segments on each side of the changed ones, default the
+        evaluator's; inf when a window is infeasible with the current knot speeds). Segments
+        mode: infeasible segments count :data:`PENALTY` each (see :meth:`true_value`)."""
         tours = [t if type(t) is tuple else tuple(int(v) for v in t) for t in tours]
         if self.mode == "full" or self.current is None:
             return self.evaluator.evaluate(tours)
@@ -634,7 +635,7 @@ class Incremental:
             if not self.uniform:  # a segment's class depends on its position: sum them all
                 return np.array([self.segment_sum(t) for t in tours])
             return self._segment_values(tours)
-        return self._window_values(tours)
+        return self._window_values(tours, self.margin if margin is None else int(margin))
 
     def _segment_values(self, tours) -> np.ndarray:
         cur = self.current
@@ -708,10 +709,11 @@ class Incremental:
             out.append(self._seg_key(j, key))
         return out
 
-    def windows(self, tour, changed: list[int]) -> list[tuple[int, int]]:
+    def windows(self, tour, changed: list[int], margin: int | None = None
+                ) -> list[tuple[int, int]]:
         """Segment ranges ``[j0, j1)`` of ``tour`` to solve again: changed segments with
-        ``margin`` on each side, merged."""
-        m, last = self.margin, self.n - 1
+        ``margin`` (default the evaluator's) on each side, merged."""
+        m, last = self.margin if margin is None else margin, self.n - 1
         out: list[list[int]] = []
         for j in changed:
             a, b = max(0, j - m), min(last, j + m + 1)
@@ -721,7 +723,7 @@ class Incremental:
                 out.append([a, b])
         return [(a, b) for a, b in out]
 
-    def _window_values(self, tours) -> np.ndarray:
+    def _window_values(self, tours, margin: int) -> np.ndarray:
         cur = self.current
         out = np.full(len(tours), np.inf)
         if not np.isfinite(cur.duration) or cur.a_node is None:
@@ -735,7 +737,7 @@ class Incremental:
                 out[i] = cur.duration
                 plans.append(None)
                 continue
-            wins = self.windows(t, ch)
+            wins = self.windows(t, ch, margin)
             if sum(b - a for a, b in wins) > self.max_window:
                 full.append(i)
                 plans.append(None)

@@ -65,6 +65,10 @@ class ScalableOptions(BudgetOptions):
         an improving move go back to the front of the queue.
     margin : int
         Rest to rest: segments added on each side of a move's changed ones in its window.
+        The window's end speeds are the current profile's, so a narrow window leaves no room
+        to change speed: many improving moves then look infeasible or worse. On the
+        100-point planar arm (three instances) 0 stalls far above what 1 or 2 reach, at
+        about 0.78 / 0.62 times their cost per move; 1 did best on two of the three.
     window_solver : {"reach", "inner"}
         Rest to rest: how windows are timed: batched reachability analysis (a feasible
         profile, fast) or the inner solver (each window's optimum).
@@ -77,6 +81,10 @@ class ScalableOptions(BudgetOptions):
         Iterated local search with random local kicks while time is left (needs
         ``time_limit`` or ``max_evaluations``; without a budget the search stops at the local
         optimum).
+    kick_margin : int
+        Rest to rest: a kick whose windows (``margin``) are infeasible with the current knot
+        speeds is valued with this many segments on each side instead (room to change speed),
+        before falling back on a full solve of the kicked tour.
     bound : bool
         Compute the lower bound (:func:`toptour.tour.bounds.lower_bound`).
     """
@@ -87,10 +95,11 @@ class ScalableOptions(BudgetOptions):
     neighbours: int = 5
     blocks: int = 3
     points_per_batch: int = 2
-    margin: int = 0
+    margin: int = 1
     window_solver: str = "reach"
     refresh: int = 20
     kicks: bool = True
+    kick_margin: int = 2
     bound: bool = True
 
     def __post_init__(self):
@@ -102,6 +111,7 @@ class ScalableOptions(BudgetOptions):
         as_int("points_per_batch", self.points_per_batch, minimum=1)
         as_int("margin", self.margin, minimum=0)
         as_int("refresh", self.refresh, minimum=1)
+        as_int("kick_margin", self.kick_margin, minimum=0)
         for name in ("kicks", "bound"):
             if not isinstance(getattr(self, name), bool):
                 raise_bool(name, getattr(self, name))
@@ -251,7 +261,7 @@ def local_descent(inc: Incremental, cur: tuple, cur_T: float, nbrs, options, bud
                 if history is not None:
                     history.append({"stage": stage, "evaluations":
                                     inc.evaluator.n_evaluations, "moves": inc.n_moves,
-                                    "best": cur_T})
+                                    "best": cur_T, "time": budget.elapsed()})
                 break
             inc.set_current(cur, cur_T)  # the confirmation did not hold: back to cur
         if progress is not None:
@@ -313,7 +323,8 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     inc = Incremental(ev, margin=options.margin, window_solver=options.window_solver)
     cur_T = inc.set_current(start)
     cur = tuple(start)
-    history = [{"stage": "start", "evaluations": ev.n_evaluations, "best": cur_T}]
+    history = [{"stage": "start", "evaluations": ev.n_evaluations, "best": cur_T,
+                "time": budget.elapsed()}]
     bound_value, bound_info = None, {}
     if options.bound:
         from ..bounds import lower_bound
@@ -325,6 +336,7 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     rate = _Rate()
     cur, cur_T, at_opt = local_descent(inc, cur, cur_T, nbrs, options, budget, progress,
                                        bound=bound_value, rate=rate, history=history)
+    t_descent = budget.elapsed()
     n_kicks = kept = 0
     best, best_T = cur, cur_T
     bests = [(start, inc.true_value(history[0]["best"]) if inc.mode == "segments"
@@ -341,6 +353,10 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
         ch = [p for p in range(n) if k[p] != best[p]]
         if inc.mode == "window":  # value the kick as a move of best, adopt its profile
             v = float(inc.values([k])[0])
+            if not np.isfinite(v) and options.kick_margin > inc.margin:
+                # wider windows leave room to change speed: often feasible where the
+                # narrow ones are not, and much cheaper than the full solve
+                v = float(inc.values([k], margin=options.kick_margin)[0])
             T = inc.adopt(k) if np.isfinite(v) else inc.set_current(k)
         else:
             T = float(inc.values([k])[0]) if inc.mode == "segments" else inc.set_current(k)
@@ -354,7 +370,7 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
             bests.append((best, best_T))
             kept += 1
             history.append({"stage": "kick", "evaluations": ev.n_evaluations,
-                            "moves": inc.n_moves, "best": best_T})
+                            "moves": inc.n_moves, "best": best_T, "time": budget.elapsed()})
         at_opt = True
         inc.set_current(best, best_T if inc.mode != "window" else None)
     unconfirmed = 0
@@ -378,6 +394,7 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     if bound_value is not None and np.isfinite(best_T) and best_T > 0:
         gap = max(0.0, (best_T - bound_value) / best_T)
     extra = {**info, **inc.stats(), **bound_info, "start_time": t_start,
+             "descent_time": t_descent,
              "local_optimum": bool(at_opt) if n_kicks == 0 else None, "kicks": n_kicks,
              "kicks_kept": kept, "neighbours": int(nbrs.shape[1]),
              "moves_per_s": rate(inc.n_moves), "unconfirmed_bests": unconfirmed}
