@@ -59,7 +59,7 @@ def cost_matrix(evaluator, kind: str = "joint", progress=None,
         D = rest_leg_times(problem, nodes)
         if D is None:
             info["surrogate"] = "joint (no first- or second-order limits to time legs by)"
-            return cost_matrix(evaluator, "joint")
+            D, _ = cost_matrix(evaluator, "joint")
     elif kind == "segment":
         from ..exact import build_tables, check_exact
 
@@ -301,5 +301,5 @@ def _run(ctx, options: SurrogateOptions) -> Outcome:
 
 
 register(Searcher(name="surrogate", run=_run, options=SurrogateOptions,
-                  description="open-path TSP (LKH via elkai) on joint distance, tool distance "
-                              "or per-leg time bounds, evaluated once"))
+                  description="open-path TSP (LKH via elkai) on joint distance, tool distance, "
+                              "estimated leg times or per-leg time bounds, evaluated once"))
