@@ -2,7 +2,9 @@
 neighbour lists, don't-look bits and incremental move values; ``auto`` picks by size.
 
 1. **Start**: an open-path TSP on a pairwise surrogate (LKH through elkai, as the
-   ``surrogate`` searcher; joint-space distance by default), or a given order.
+   ``surrogate`` searcher), or a given order. By default (``surrogate="auto"``) the tours
+   on estimated leg times (``"time"``: rest-to-rest straight moves under the limits) and on
+   joint distance are each solved once and the faster one starts.
 2. **Local search** (Or-opt style, Bentley's don't-look bits): points are taken from a queue;
    for point ``a`` and each of its ``neighbours`` nearest points ``b`` (joint distance), the
    moves that make ``a`` and ``b`` adjacent: two segment reversals (2-opt) and the moves of a
@@ -38,6 +40,8 @@ from .base import BudgetOptions, Outcome, Searcher, register
 
 #: a move must improve T by this relative amount to be taken
 IMPROVE_RTOL = 1e-7
+#: the pairwise costs a start can be built on; ``"auto"`` tries the first two
+START_COSTS = ("time", "joint", "tool")
 
 
 @dataclass(frozen=True)
@@ -48,8 +52,9 @@ class ScalableOptions(BudgetOptions):
     ----------
     start, start_configs : optional
         A start order (and configurations per point); default the surrogate's tour.
-    surrogate : {"joint", "tool"}
-        Pairwise cost of the LKH start.
+    surrogate : {"auto", "time", "joint", "tool"}
+        Pairwise cost of the LKH start; ``"auto"``: the faster (one full solve each) of the
+        ``"time"`` and ``"joint"`` tours.
     neighbours : int
         Nearest points (joint distance) each point's moves connect it to.
     blocks : int
@@ -60,6 +65,10 @@ class ScalableOptions(BudgetOptions):
         an improving move go back to the front of the queue.
     margin : int
         Rest to rest: segments added on each side of a move's changed ones in its window.
+        The window's end speeds are the current profile's, so a narrow window leaves no room
+        to change speed: many improving moves then look infeasible or worse. On the
+        100-point planar arm (three instances) 0 stalls far above what 1 or 2 reach, at
+        about 0.78 / 0.62 times their cost per move; 1 did best on two of the three.
     window_solver : {"reach", "inner"}
         Rest to rest: how windows are timed: batched reachability analysis (a feasible
         profile, fast) or the inner solver (each window's optimum).
@@ -72,31 +81,37 @@ class ScalableOptions(BudgetOptions):
         Iterated local search with random local kicks while time is left (needs
         ``time_limit`` or ``max_evaluations``; without a budget the search stops at the local
         optimum).
+    kick_margin : int
+        Rest to rest: a kick whose windows (``margin``) are infeasible with the current knot
+        speeds is valued with this many segments on each side instead (room to change speed),
+        before falling back on a full solve of the kicked tour.
     bound : bool
         Compute the lower bound (:func:`toptour.tour.bounds.lower_bound`).
     """
 
     start: object = None
     start_configs: object = None
-    surrogate: str = "joint"
+    surrogate: str = "auto"
     neighbours: int = 5
     blocks: int = 3
     points_per_batch: int = 2
-    margin: int = 0
+    margin: int = 1
     window_solver: str = "reach"
     refresh: int = 20
     kicks: bool = True
+    kick_margin: int = 2
     bound: bool = True
 
     def __post_init__(self):
         super().__post_init__()
-        as_choice("surrogate", self.surrogate, ("joint", "tool"))
+        as_choice("surrogate", self.surrogate, ("auto",) + START_COSTS)
         as_choice("window_solver", self.window_solver, ("reach", "inner"))
         as_int("neighbours", self.neighbours, minimum=1)
         as_int("blocks", self.blocks, minimum=0)
         as_int("points_per_batch", self.points_per_batch, minimum=1)
         as_int("margin", self.margin, minimum=0)
         as_int("refresh", self.refresh, minimum=1)
+        as_int("kick_margin", self.kick_margin, minimum=0)
         for name in ("kicks", "bound"):
             if not isinstance(getattr(self, name), bool):
                 raise_bool(name, getattr(self, name))
@@ -246,7 +261,7 @@ def local_descent(inc: Incremental, cur: tuple, cur_T: float, nbrs, options, bud
                 if history is not None:
                     history.append({"stage": stage, "evaluations":
                                     inc.evaluator.n_evaluations, "moves": inc.n_moves,
-                                    "best": cur_T})
+                                    "best": cur_T, "time": budget.elapsed()})
                 break
             inc.set_current(cur, cur_T)  # the confirmation did not hold: back to cur
         if progress is not None:
@@ -278,17 +293,38 @@ def kick(tour: tuple, rng: np.random.Generator, span: int = 8) -> tuple:
     return tour[:a] + tour[b:c] + tour[a:b] + tour[c:]
 
 
-def run_scalable(ctx, options: ScalableOptions) -> Outcome:
+def scalable_start(ctx, options) -> tuple[tuple, dict]:
+    """The start: the given order, the surrogate's tour, or with ``surrogate="auto"`` the
+    faster of the ``"time"`` and ``"joint"`` tours (each solved once; the first on a tie,
+    e.g. when neither is feasible)."""
+    from dataclasses import replace
+
     from .local import start_tour
 
+    if options.start is not None or options.surrogate != "auto":
+        return start_tour(ctx, options)
+    best = None
+    tried = {}
+    for kind in START_COSTS[:2]:
+        tour, info = start_tour(ctx, replace(options, surrogate=kind))
+        T = float(ctx.evaluator.evaluate([tour])[0])
+        tried[kind] = T
+        if best is None or T < best[2]:
+            best = (tour, info, T)
+    tour, info, _ = best
+    return tour, {**info, "start_candidates": tried}
+
+
+def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     ev, budget, progress = ctx.evaluator, ctx.budget, ctx.progress
     t0 = time.perf_counter()
-    start, info = start_tour(ctx, options)
+    start, info = scalable_start(ctx, options)
     t_start = time.perf_counter() - t0
     inc = Incremental(ev, margin=options.margin, window_solver=options.window_solver)
     cur_T = inc.set_current(start)
     cur = tuple(start)
-    history = [{"stage": "start", "evaluations": ev.n_evaluations, "best": cur_T}]
+    history = [{"stage": "start", "evaluations": ev.n_evaluations, "best": cur_T,
+                "time": budget.elapsed()}]
     bound_value, bound_info = None, {}
     if options.bound:
         from ..bounds import lower_bound
@@ -300,6 +336,7 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     rate = _Rate()
     cur, cur_T, at_opt = local_descent(inc, cur, cur_T, nbrs, options, budget, progress,
                                        bound=bound_value, rate=rate, history=history)
+    t_descent = budget.elapsed()
     n_kicks = kept = 0
     best, best_T = cur, cur_T
     bests = [(start, inc.true_value(history[0]["best"]) if inc.mode == "segments"
@@ -316,6 +353,10 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
         ch = [p for p in range(n) if k[p] != best[p]]
         if inc.mode == "window":  # value the kick as a move of best, adopt its profile
             v = float(inc.values([k])[0])
+            if not np.isfinite(v) and options.kick_margin > inc.margin:
+                # wider windows leave room to change speed: often feasible where the
+                # narrow ones are not, and much cheaper than the full solve
+                v = float(inc.values([k], margin=options.kick_margin)[0])
             T = inc.adopt(k) if np.isfinite(v) else inc.set_current(k)
         else:
             T = float(inc.values([k])[0]) if inc.mode == "segments" else inc.set_current(k)
@@ -329,7 +370,7 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
             bests.append((best, best_T))
             kept += 1
             history.append({"stage": "kick", "evaluations": ev.n_evaluations,
-                            "moves": inc.n_moves, "best": best_T})
+                            "moves": inc.n_moves, "best": best_T, "time": budget.elapsed()})
         at_opt = True
         inc.set_current(best, best_T if inc.mode != "window" else None)
     unconfirmed = 0
@@ -353,6 +394,7 @@ def run_scalable(ctx, options: ScalableOptions) -> Outcome:
     if bound_value is not None and np.isfinite(best_T) and best_T > 0:
         gap = max(0.0, (best_T - bound_value) / best_T)
     extra = {**info, **inc.stats(), **bound_info, "start_time": t_start,
+             "descent_time": t_descent,
              "local_optimum": bool(at_opt) if n_kicks == 0 else None, "kicks": n_kicks,
              "kicks_kept": kept, "neighbours": int(nbrs.shape[1]),
              "moves_per_s": rate(inc.n_moves), "unconfirmed_bests": unconfirmed}
