@@ -113,3 +113,28 @@ def test_cubic_stationary_points_closed_form_equal_the_companion_roots():
     for i, j in zip(*np.nonzero(~simple), strict=True):
         for x in ref[:, i, j][ref[:, i, j] > 0]:
             assert np.min(np.abs(got[:, i, j] - x)) < 1e-7
+
+
+def test_cubic_hull_precheck_never_hides_a_violation():
+    """PositionLimit's shortcut for cubic paths (all Bernstein control points inside: no
+    violation) agrees with the exact extremum check whenever it answers, and answers often."""
+    from toptour.constraints import PositionLimit
+    from toptour.constraints.limits import _cubic_inside
+    from toptour.model.path import HermitePath
+
+    rng = np.random.default_rng(13)
+    answered = 0
+    for _ in range(300):
+        path = HermitePath(rng.uniform(-1, 1, (6, 2)))
+        ends = zip(path.knots[:-1], path.knots[1:], strict=True)
+        q = np.concatenate([path.evaluate(np.linspace(a, b, 2001), segment=np.full(2001, k))[0]
+                            for k, (a, b) in enumerate(ends)])
+        top = q.max(axis=0) + rng.uniform(-0.05, 0.3, 2)
+        bottom = q.min(axis=0) - rng.uniform(-0.05, 0.3, 2)
+        inside = _cubic_inside(path.coeffs, np.diff(path.knots), bottom, top)
+        lim = PositionLimit(bottom, top)
+        exact = lim.path_violation(path) is None
+        if inside:
+            answered += 1
+            assert exact
+    assert 30 < answered < 300

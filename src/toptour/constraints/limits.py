@@ -233,6 +233,8 @@ class PositionLimit(_JointBounds):
     def path_violation(self, path) -> str | None:
         c = np.asarray(path.coeffs)  # (S, d + 1, n): q = sum_j c_j t^j on each segment
         h = np.diff(path.knots)
+        if c.shape[1] == 4 and _cubic_inside(c, h, self.lower, self.upper):
+            return None  # the Bernstein control points are inside: so is every segment
         t = np.concatenate([np.zeros((1,) + c[:, 0].shape),
                             np.broadcast_to(h[:, None], c[:, 0].shape)[None],
                             _stationary_points(c, h)])  # (m, S, n) candidate t
@@ -251,6 +253,19 @@ class PositionLimit(_JointBounds):
                     f"{'above' if sign > 0 else 'below'} position_{side}[{j}] = "
                     f"{bound[j]:.6g} rad")
         return None
+
+
+def _cubic_inside(c: np.ndarray, h: np.ndarray, lower, upper) -> bool:
+    """Whether every cubic segment ``c`` (S, 4, n) on ``[0, h]`` surely stays within the
+    bounds: each lies in the convex hull of its four Bernstein control points, so if those are
+    inside (with the exact check's own allowance, 1e-9 of the path's size, taken as none here)
+    no extremum can be outside. False says nothing: the exact check decides."""
+    hh = h[:, None]
+    b1 = c[:, 0] + c[:, 1] * hh / 3
+    b2 = c[:, 0] + (2 * c[:, 1] + c[:, 2] * hh) * hh / 3
+    b3 = c[:, 0] + (c[:, 1] + (c[:, 2] + c[:, 3] * hh) * hh) * hh
+    pts = np.stack([c[:, 0], b1, b2, b3])
+    return bool(np.all(pts <= upper) and np.all(pts >= lower))
 
 
 def _stationary_points(c: np.ndarray, h: np.ndarray) -> np.ndarray:
