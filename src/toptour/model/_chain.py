@@ -104,6 +104,13 @@ def _chain_frames(q, k, idx_v, revolute, axis, place_R, place_p, tool_p, R, Rn, 
 
 
 @njit(cache=True, inline="always")
+def _frames_work(m):
+    """Work space of :func:`_chain_frames` for a chain of ``m`` joints."""
+    return (np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3),
+            np.empty((m, 3)), np.empty((m, 3)))
+
+
+@njit(cache=True, inline="always")
 def _linear_column(revolute, w, pj, i, t0, t1, t2):
     """Joint ``i``'s column of the tool point's linear Jacobian: ``w x (tool - origin)`` for a
     revolute joint, ``w`` for a prismatic one (base frame, from :func:`_chain_frames`)."""
@@ -125,12 +132,9 @@ def chain_jacobian(q, idx_v, revolute, axis, place_R, place_p, tool_p, n, J):
     joint speed, rows 3-5: the angular velocity, in base-frame axes. Columns not on the chain
     are left as they are (zeros).
     """
-    K = q.shape[0]
     m = idx_v.size
-    R, Rn, G, p = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
-    w = np.empty((m, 3))
-    pj = np.empty((m, 3))
-    for k in range(K):
+    R, Rn, G, p, w, pj = _frames_work(m)
+    for k in range(q.shape[0]):
         t0, t1, t2 = _chain_frames(q, k, idx_v, revolute, axis, place_R, place_p, tool_p, R,
                                    Rn, G, p, w, pj)
         for i in range(m):
@@ -148,12 +152,9 @@ def chain_tool_velocity(q, qd, idx_v, revolute, axis, place_R, place_p, tool_p, 
     """Fill ``v`` (K, 3) with the tool point's linear velocity ``J(q) qd`` (m/s, base frame)
     at configurations ``q`` and joint speeds ``qd`` (K, n): :func:`chain_jacobian`'s first
     three rows times ``qd``, without forming J."""
-    K = q.shape[0]
     m = idx_v.size
-    R, Rn, G, p = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
-    w = np.empty((m, 3))
-    pj = np.empty((m, 3))
-    for k in range(K):
+    R, Rn, G, p, w, pj = _frames_work(m)
+    for k in range(q.shape[0]):
         t0, t1, t2 = _chain_frames(q, k, idx_v, revolute, axis, place_R, place_p, tool_p, R,
                                    Rn, G, p, w, pj)
         v0 = v1 = v2 = 0.0
