@@ -396,3 +396,34 @@ def test_warm_up_leaves_every_kernel_in_the_on_disk_cache(monkeypatch):
     # a kernel the cache cannot hold (not a numba function) is never called cached
     monkeypatch.setattr(ipm, "_ENTRY_KERNELS", ipm._ENTRY_KERNELS + ("HAVE_NUMBA",))
     assert not ipm.kernels_cached()
+
+
+def test_warm_up_compiles_the_signatures_the_solves_use(tmp_path):
+    """In a fresh process with an empty numba cache, the warm-up compiles the single-program
+    kernels with the argument types the real calls pass (read-only grid arrays, C-contiguous
+    rows): one order and one batch afterwards compile nothing more."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent("""
+        import numpy as np, toptour
+        from toptour.topp import _hull, batch
+        from toptour.topp.grid import make_grid
+        from toptour.topp.solvers import ipm
+        from toptour.tour.exact.segments import (MID, _UNIT, segment_batch,
+                                                 segment_coefficients, segment_prescribed)
+        ipm.warm_up()
+        before = {n: len(getattr(_hull, n).signatures) for n in _hull.ENTRY_KERNELS}
+        prob = toptour.paper_example()
+        prob.evaluate(list(range(11)), n_grid=60)
+        P = prob.points[np.random.default_rng(0).integers(0, 11, (5, 4))]
+        batch.solve_batch(prob.robot, prob.limits, segment_batch(segment_coefficients(MID, P)),
+                          make_grid(_UNIT, 20), segment_prescribed(20, 0.0, 0.0))
+        after = {n: len(getattr(_hull, n).signatures) for n in _hull.ENTRY_KERNELS}
+        print(before == after and all(v == 1 for v in after.values()))
+    """)
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env=env, check=True, timeout=600)
+    assert out.stdout.strip().splitlines()[-1] == "True", out.stdout + out.stderr

@@ -356,18 +356,24 @@ def hull_check(A, B, lo, hi, off, squared, interval, alpha, Ad, Bd, lod, hid, of
 ENTRY_KERNELS = ("hull_arrays", "scaled_rows", "hull_check")
 
 
+def _frozen(a):
+    a.flags.writeable = False
+    return a
+
+
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernels on a one-interval program."""
+    """Compile (or load from numba's cache) the kernels on a one-interval program, with the
+    argument types of the real calls (the grid's arrays and cached layouts are read-only)."""
     A = np.ones((3, 1))
     z = np.zeros((3, 1))
     first = np.zeros(1, np.bool_)
-    ds = np.ones(1)
+    ds = _frozen(np.ones(1))
     out = hull_arrays(A[None], z[None], -A[None], A[None], z[None], first, ds)
     scaled_rows(*out[:9], np.ones(1))
-    interval = np.zeros(3, np.int64)
-    alpha = np.array([1.0, 0.0, 0.5])
-    kd = np.zeros(2, np.int64)
-    ud = np.array([0.25, 0.75])
+    interval = _frozen(np.zeros(3, np.int64))
+    alpha = _frozen(np.array([1.0, 0.0, 0.5]))
+    kd = _frozen(np.zeros(2, np.int64))
+    ud = _frozen(np.array([0.25, 0.75]))
     A, z = A[None], z[None]
     hull_check(A, z, -A, A, z, first, interval, alpha, A[:, :2], z[:, :2], -A[:, :2],
                A[:, :2], z[:, :2], kd, ud, np.ones((1, 2)), np.zeros((1, 1)), 1e-3, 10.0)

@@ -204,10 +204,12 @@ def hull_checks(rows, dense, grid, a, b):
     kd, ud, _, _ = interval_points(grid, DENSE_U)
     a = np.ascontiguousarray(a, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
-    if _hull.HAVE_NUMBA:
-        return _hull.hull_check(rows.A, rows.B, rows.lo, rows.hi, rows.offset, rows.squared,
-                                interval, alpha, dense.A, dense.B, dense.lo, dense.hi,
-                                dense.offset, kd, ud, a, b, REMAINDER_TOL, HEADROOM_FACTOR)
+    if _hull.HAVE_NUMBA:  # C-contiguous arrays: one compiled signature (the warm-up's)
+        c = np.ascontiguousarray
+        return _hull.hull_check(c(rows.A), c(rows.B), c(rows.lo), c(rows.hi), c(rows.offset),
+                                rows.squared, interval, alpha, c(dense.A), c(dense.B),
+                                c(dense.lo), c(dense.hi), c(dense.offset), kd, ud, a, b,
+                                REMAINDER_TOL, HEADROOM_FACTOR)
     N = grid.n_intervals
     a_e = alpha * a[:, interval] + (1 - alpha) * a[:, interval + 1]
     v_s, _ = _values(rows, a_e, b[:, interval])
