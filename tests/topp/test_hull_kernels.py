@@ -57,12 +57,19 @@ def assert_same_arrays(got, ref):
     assert (got.names, got.families) == (ref.names, ref.families)
 
 
+def _numpy_scheme(monkeypatch, rows, grid):
+    """scheme_arrays' numpy lines (the reference of the compiled assembly)."""
+    interval, alpha, _, _ = D.layout(grid, "hull")
+    with monkeypatch.context() as m:
+        m.setattr(_hull, "HAVE_NUMBA", False)
+        return D.scheme_arrays(rows, grid, "hull", interval, alpha)
+
+
 @pytest.mark.parametrize("name", sorted(PROBLEMS))
-def test_hull_arrays_equal_scheme_arrays(name):
+def test_hull_arrays_equal_scheme_arrays(name, monkeypatch):
     for timing, grid in _discretizations(PROBLEMS[name], 1):
         disc = timing.discretize_on(grid)  # the compiled assembly
-        interval, alpha, _, _ = D.layout(grid, "hull")
-        ref = D.scheme_arrays(disc.scheme_rows, grid, "hull", interval, alpha)
+        ref = _numpy_scheme(monkeypatch, disc.scheme_rows, grid)
         got = D.hull_arrays(disc.scheme_rows, grid)
         assert_same_arrays(got, ref)
         assert (got.names, got.families) == (ref.names, ref.families)
@@ -96,15 +103,13 @@ def _random_rows(rng, E, R, first):
 
 
 @pytest.mark.parametrize("R, n_first", [(1, 0), (6, 0), (7, 2), (5, 5), (0, 0)])
-def test_hull_arrays_on_random_rows(R, n_first):
+def test_hull_arrays_on_random_rows(R, n_first, monkeypatch):
     rng = np.random.default_rng(R * 10 + n_first)
     grid = make_grid(np.array([0.0, 0.3, 1.0]), 9)
     first = np.zeros(R, bool)
     first[rng.permutation(R)[:n_first]] = True
     rows = _random_rows(rng, 3 * grid.n_intervals, R, first)
-    interval, alpha, _, _ = D.layout(grid, "hull")
-    ref = D.scheme_arrays(rows, grid, "hull", interval, alpha)
-    assert_same_arrays(D.hull_arrays(rows, grid), ref)
+    assert_same_arrays(D.hull_arrays(rows, grid), _numpy_scheme(monkeypatch, rows, grid))
 
 
 def _random_batch(seed, B):
@@ -118,11 +123,10 @@ def _random_batch(seed, B):
     return grid, dataclasses.replace(parts[0], **stack)
 
 
-def test_hull_arrays_with_a_batch_axis():
+def test_hull_arrays_with_a_batch_axis(monkeypatch):
     """Several programs at once (toptour.topp.batch) equal scheme_arrays' batched form."""
     grid, rows = _random_batch(7, 4)
-    interval, alpha, _, _ = D.layout(grid, "hull")
-    ref = D.scheme_arrays(rows, grid, "hull", interval, alpha)
+    ref = _numpy_scheme(monkeypatch, rows, grid)
     got = D.hull_arrays(rows, grid)
     assert got.P.shape[0] == 4
     assert_same_arrays(got, ref)

@@ -11,9 +11,10 @@ iterations themselves take a few tens of microseconds.
 
 Here the path data, the hull scheme's rows (:func:`~toptour.topp.discretization.scheme_arrays`),
 the scaling (:func:`~toptour.topp.scaling.scaled_arrays`) and the certificate's checks
-(:func:`~toptour.topp.certify.coarse_intervals`, :meth:`RowSet.ratios`) are computed for the
-whole batch at once, on arrays (B, ...), by the same functions the general path calls on
-(...) arrays; only the interior-point method runs once per program. The arithmetic is the
+(:func:`~toptour.topp.certify.hull_checks`) are computed for the whole batch at once, on arrays
+(B, ...), by the same functions the general path calls on (...) arrays (compiled loops with a
+batch axis where numba is); one compiled call runs the interior-point method of every
+program. The arithmetic is the
 same element by element, so a settled program's T equals the general path's.
 
 Only what the general path settles in its first pass is returned: a program whose IPM status
@@ -33,11 +34,9 @@ import numpy as np
 
 from ..constraints.base import PATH_ONLY, PathData
 from ..model.path import cubic_derivatives
-from . import _hull
 from .certify import DENSE_U, GRID_TOL, N_DENSE, hull_checks
 from .discretization import (
     distinct_points,
-    hull_arrays,
     interval_points,
     layout,
     scheme_arrays,
@@ -188,12 +187,8 @@ def batch_scheme(robot, limits, paths: CubicBatch, grid, scheme: str = BATCH_SCH
                                 paths.piece(np.repeat(np.arange(B), K), np.tile(seg, B))))
     rows = rows.batched(B)
     rows_s = rows.take(slice(0, K1)).take(index)
-    if scheme == "hull" and _hull.HAVE_NUMBA:
-        sa = hull_arrays(rows_s, grid)
-    else:
-        interval, alpha, _, _ = layout(grid, scheme)
-        sa = scheme_arrays(rows_s, grid, scheme, interval, alpha)
-    return (sa, rows_s,
+    interval, alpha, _, _ = layout(grid, scheme)
+    return (scheme_arrays(rows_s, grid, scheme, interval, alpha), rows_s,
             rows.take(slice(K1, None)) if dense_u is not None else None)
 
 

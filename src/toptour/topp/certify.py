@@ -141,12 +141,19 @@ def _dense(disc, a, b, v_scheme, dense_u):
     v, lim = _values(rows, a_d, b_d)
     coarse = coarse_intervals(v_scheme, v, lim, k, u, N)
     if coarse.any():
-        kk, uf, sf, segf, af, bf = dense_samples(grid, a, b, N_DENSE)
-        sel = coarse[kk]
-        rows = rows.stack(timing.rows_at(sf[sel], segf[sel]))
-        k, u, s = (np.concatenate([x, y[sel]]) for x, y in ((k, kk), (u, uf), (s, sf)))
-        a_d, b_d = np.concatenate([a_d, af[sel]]), np.concatenate([b_d, bf[sel]])
+        kk, uf, sf, rows_f, af, bf = _resampled(disc, a, b, coarse)
+        rows = rows.stack(rows_f)
+        k, u, s = (np.concatenate([x, y]) for x, y in ((k, kk), (u, uf), (s, sf)))
+        a_d, b_d = np.concatenate([a_d, af]), np.concatenate([b_d, bf])
     return k, u, s, rows, a_d, b_d, int(coarse.sum())
+
+
+def _resampled(disc, a, b, coarse):
+    """The coarse intervals (bool (N,)) at :data:`N_DENSE` points each: (interval, u, s, rows,
+    a, b) there."""
+    k, u, s, seg, a_f, b_f = dense_samples(disc.grid, a, b, N_DENSE)
+    sel = coarse[k]
+    return k[sel], u[sel], s[sel], disc.timing.rows_at(s[sel], seg[sel]), a_f[sel], b_f[sel]
 
 
 def coarse_intervals(v_scheme, v, lim, k, u, N: int) -> np.ndarray:
@@ -241,10 +248,8 @@ def _hull_check(disc, a, b):
     out_d = [float(wd), names[jd] if names else "", float(s_d[ed]) if s_d.size else 0.0]
     n_coarse = int(coarse.sum())
     if n_coarse:  # resample the coarse intervals at N_DENSE points, as _dense does
-        kk, _, sf, segf, af, bf = dense_samples(grid, a, b, N_DENSE)
-        sel = coarse[kk]
-        w, nm, sw = _worst(disc.timing.rows_at(sf[sel], segf[sel]).ratios(af[sel], bf[sel]),
-                           names, sf[sel])
+        _, _, sf, rows_f, af, bf = _resampled(disc, a, b, coarse)
+        w, nm, sw = _worst(rows_f.ratios(af, bf), names, sf)
         if w > out_d[0]:
             out_d = [w, nm, sw]
     return (float(wg), names[jg] if names else "", float(s_eval[eg]) if names else 0.0,

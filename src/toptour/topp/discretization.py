@@ -282,8 +282,12 @@ def scheme_arrays(rows: RowSet, grid: Grid, scheme: str, interval, alpha) -> Sch
     ``rows`` arrays (..., E, R) at :func:`layout`'s points (for ``"hull"`` followed by the N
     interval midpoints); ``interval``, ``alpha`` (E,) from :func:`layout`. Leading batch axes
     (one per program on the same grid, :mod:`toptour.topp.batch`) carry through unchanged:
-    every operation is elementwise or along the points and columns axes.
+    every operation is elementwise or along the points and columns axes. ``"hull"`` runs as
+    compiled loops (:func:`hull_arrays`) where numba is; these numpy lines are the readable
+    form (the tests hold the two equal bit for bit).
     """
+    if scheme == "hull" and _hull.HAVE_NUMBA:
+        return hull_arrays(rows, grid)
     N = grid.n_intervals
     inv2ds = 0.5 / grid.ds
     E = interval.size
@@ -412,8 +416,7 @@ def discretize_on(timing, grid: Grid, scheme: str = "hull") -> Discretization:
         rows, dense = both.take(index), both.take(slice(s_u.size, None))
     else:
         rows = timing.limits.rows(PathData(timing.path, timing.robot, s_u, seg_u)).take(index)
-    sa = (hull_arrays(rows, grid) if scheme == "hull" and _hull.HAVE_NUMBA else
-          scheme_arrays(rows, grid, scheme, interval, alpha))
+    sa = scheme_arrays(rows, grid, scheme, interval, alpha)
     fidx, fval, problem, fnames = timing.fixed_speeds(grid)
     if infeasible is None:
         infeasible = problem
